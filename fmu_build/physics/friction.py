@@ -1,0 +1,115 @@
+"""Bit-rock friction laws, as a registry of classes with one interface (``FRICTION_LAWS``).
+
+Each law gives the friction torque T_r(w) [N m] that resists the bit speed w [rad/s] (it acts on J1 as -T_r),
+for breakaway torque ``tau_brk`` and Coulomb torque ``tau_c`` [N m] (both proportional to the normal force),
+and solves the implicit step equation of the stiff integrator
+
+    w + g * T_r(w) = a        (g > 0 [rad/s per N m]: the step's response of w to a constant torque),
+
+which is backward Euler in the friction torque: L-stable on the steep branch below w_th.
+"""
+from __future__ import annotations
+
+import math
+
+__all__ = ["FRICTION_LAWS", "SampaioWeber", "Karnopp", "make_friction"]
+
+
+class SampaioWeber:
+    """Eq. 7-8: static + Coulomb + Stribeck + viscous, with the linear branch below ``w_th``.
+
+    |w| >= w_th:  T_r = (T_C + (T_brk - T_C) exp(-c_v |w|)) sign(w) + f w          (Eq. 7)
+    |w| <  w_th:  T_r = w (f w_th + T_C + (T_brk - T_C) exp(-c_v w_th)) / w_th      (Eq. 8)
+    """
+
+    name = "sampaio_weber"
+
+    def __init__(self, c_v, f_visc, w_th):
+        self.c_v, self.f, self.w_th = float(c_v), float(f_visc), float(w_th)
+
+    def torque(self, w, tau_brk, tau_c):
+        """Friction torque T_r [N m] at bit speed w [rad/s]."""
+        aw = abs(w)
+        if aw >= self.w_th:
+            return math.copysign(tau_c + (tau_brk - tau_c) * math.exp(-self.c_v * aw), w) + self.f * w
+        return w * (self.f * self.w_th + tau_c + (tau_brk - tau_c) * math.exp(-self.c_v * self.w_th)) / self.w_th
+
+    def slope(self, w, tau_brk, tau_c):
+        """dT_r/dw [N m s/rad]."""
+        if abs(w) >= self.w_th:
+            return -self.c_v * (tau_brk - tau_c) * math.exp(-self.c_v * abs(w)) + self.f
+        return (self.f * self.w_th + tau_c + (tau_brk - tau_c) * math.exp(-self.c_v * self.w_th)) / self.w_th
+
+    def solve(self, a, g, tau_brk, tau_c):
+        """Solve w + g T_r(w) = a for w; return (w, T_r(w)).
+
+        The linear branch is solved in closed form; the slip branch by safeguarded Newton (:meth:`solve_slip`).
+        """
+        s_lin = self.slope(0.0, tau_brk, tau_c)
+        w_lin = a / (1 + g * s_lin)
+        if abs(w_lin) < self.w_th:
+            return w_lin, s_lin * w_lin
+        return self.solve_slip(a, g, tau_brk, tau_c)
+
+    def solve_slip(self, a, g, tau_brk, tau_c):
+        """Solve w + g T_r(w) = a on the slip branch |w| >= w_th (the caller ensures F(w_th) <= |a|).
+
+        Newton's method kept inside a bisection bracket [w_th, |a|], so it converges for any step size.
+        """
+        sgn = 1.0 if a > 0 else -1.0
+        aa = abs(a)
+        lo, hi = self.w_th, max(aa, self.w_th)
+        w = min(max(aa - g * (tau_c + self.f * aa), lo), hi)
+        for _ in range(100):
+            F = w + g * self.torque(w, tau_brk, tau_c) - aa
+            if F > 0:
+                hi = w
+            else:
+                lo = w
+            dF = 1 + g * self.slope(w, tau_brk, tau_c)
+            w_new = w - F / dF if dF > 0 else 0.5 * (lo + hi)
+            if not (lo < w_new < hi):
+                w_new = 0.5 * (lo + hi)
+            done = abs(w_new - w) <= 1e-15 * max(1.0, w) or hi - lo <= 1e-15 * max(1.0, hi)
+            w = w_new
+            if done:
+                break
+        return sgn * w, sgn * self.torque(w, tau_brk, tau_c)
+
+
+class Karnopp:
+    """Karnopp stick/slip: inside the band |w| < w_th the bit sticks and friction takes whatever torque holds
+    it, up to tau_brk; outside the band it slips with the Coulomb + Stribeck + viscous torque of Eq. 7.
+
+    In the implicit step this is the set-valued (Moreau) law: stick, w = 0, when |a| <= g tau_brk.
+    """
+
+    name = "karnopp"
+
+    def __init__(self, c_v, f_visc, w_th):
+        self.slip = SampaioWeber(c_v, f_visc, w_th)
+        self.w_th = float(w_th)
+
+    def torque(self, w, tau_brk, tau_c):
+        """Slip torque [N m]; inside the stick band the torque is set by the rest of the system (0 here)."""
+        return self.slip.torque(w, tau_brk, tau_c) if abs(w) >= self.w_th else 0.0
+
+    def slope(self, w, tau_brk, tau_c):
+        return self.slip.slope(w, tau_brk, tau_c) if abs(w) >= self.w_th else 0.0
+
+    def solve(self, a, g, tau_brk, tau_c):
+        if abs(a) <= g * tau_brk:
+            return 0.0, a / g
+        return self.slip.solve_slip(a, g, tau_brk, tau_c)
+
+
+FRICTION_LAWS = {c.name: c for c in (SampaioWeber, Karnopp)}
+
+
+def make_friction(name, c_v, f_visc, w_th):
+    """The friction law ``name`` from :data:`FRICTION_LAWS`."""
+    try:
+        cls = FRICTION_LAWS[name]
+    except KeyError:
+        raise ValueError(f"unknown friction law {name!r}; valid: {sorted(FRICTION_LAWS)}") from None
+    return cls(c_v, f_visc, w_th)

@@ -1,0 +1,207 @@
+"""The stiff-fit stepper: exact discretisation of the linear rig, implicit friction at J1.
+
+The rig without bit-rock friction is linear, x' = A x + B u + b_f tau_f, with
+
+    x = [phi_0..phi_{n-1}, w_0..w_{n-1}, i_td, i_bm (, x_pi)]      (DOF 0 = bit J1, DOF n-1 = top drive)
+    u = [v_td, v_bm, tau_ext, w_ref]                                held constant over a step (zero-order hold)
+
+and tau_f = -T_r(w_0) the friction torque on J1. Over an internal step h the linear part is propagated exactly
+(``expm`` of the augmented matrix), and the friction torque is taken constant at its end-of-step value
+(backward Euler in tau_f, L-stable on Eq. 8's steep branch):
+
+    x+ = Phi x + Gamma u + gamma_f tau_f,   w_0+ = a - g T_r(w_0+),   a = (Phi x + Gamma u)_w0,  g = -(gamma_f)_w0
+
+a scalar equation solved by the friction law. The element modes (eigenvalues up to ~1e8 1/s) cost nothing:
+they are inside Phi. The error is first order in h through the friction term only.
+
+Optionally the top-drive PI speed controller (clamping anti-windup, voltage limit) is part of the linear
+system (state x_pi, the integral part [V]); its three modes (linear, +limit, -limit) each have their own
+matrices and the mode is chosen at the start of each internal step.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from .chain import chain_matrices
+from .friction import make_friction
+from .params import RigParams
+
+__all__ = ["LinearRig", "Stepper", "U_V_TD", "U_V_BM", "U_TAU_EXT", "U_W_REF"]
+
+U_V_TD, U_V_BM, U_TAU_EXT, U_W_REF = range(4)
+N_INPUTS = 4
+
+
+class LinearRig:
+    """The matrices of the linear part of the rig for parameters ``p``.
+
+    ``with_pi``: include the PI speed controller (inputs w_ref; v_td is then the controller's output).
+    """
+
+    def __init__(self, p: RigParams, with_pi: bool = False):
+        self.p = p
+        self.with_pi = with_pi
+        n = self.n = p.n
+        J = np.asarray(p.inertias())
+        M, K, Bd = chain_matrices(J, p.stiffnesses(), p.dampings())
+        Bd = Bd.copy()
+        Bd[n - 1, n - 1] += p.b_td
+        self.J = J
+        # index map
+        self.i_phi = slice(0, n)
+        self.i_w = slice(n, 2 * n)
+        self.iw_bit, self.iw_td = n, 2 * n - 1
+        self.ii_td, self.ii_bm = 2 * n, 2 * n + 1
+        self.ix_pi = 2 * n + 2 if with_pi else None
+        self.nx = 2 * n + 2 + (1 if with_pi else 0)
+        nx = self.nx
+        Jinv = 1 / J
+        A = np.zeros((nx, nx))
+        A[:n, n:2 * n] = np.eye(n)
+        A[n:2 * n, :n] = -K * Jinv[:, None]
+        A[n:2 * n, n:2 * n] = -Bd * Jinv[:, None]
+        # top-drive motor: torque on DOF n-1, back-EMF from w_{n-1}
+        A[self.iw_td, self.ii_td] = p.k_t / J[n - 1]
+        A[self.ii_td, self.ii_td] = -p.R_arm / p.L_arm
+        A[self.ii_td, self.iw_td] = -p.k_e / p.L_arm
+        B = np.zeros((nx, N_INPUTS))
+        B[self.ii_td, U_V_TD] = 1 / p.L_arm
+        # J1 motor
+        if p.bm_model == "dc":
+            A[self.iw_bit, self.ii_bm] = p.k_t / J[0]
+            A[self.ii_bm, self.ii_bm] = -p.R_arm / p.L_arm
+            A[self.ii_bm, self.iw_bit] = -p.k_e / p.L_arm
+            B[self.ii_bm, U_V_BM] = 1 / p.L_arm
+        B[self.iw_bit, U_TAU_EXT] = 1 / J[0]
+        bf = np.zeros(nx)
+        bf[self.iw_bit] = 1 / J[0]
+        self.A, self.B, self.bf = A, B, bf
+        if with_pi:
+            # mode 0 (linear): v_td = kp (w_ref - w_td) + x_pi, x_pi' = ki (w_ref - w_td)
+            A0, B0 = A.copy(), B.copy()
+            b_v = B[:, U_V_TD].copy()
+            B0[:, U_V_TD] = 0
+            A0[:, self.iw_td] += -p.kp * b_v
+            A0[:, self.ix_pi] += b_v
+            B0[:, U_W_REF] += p.kp * b_v
+            A0[self.ix_pi, self.iw_td] = -p.ki
+            B0[self.ix_pi, U_W_REF] = p.ki
+            self.modes = {0: (A0, B0)}
+            # modes +1/-1 (saturated): v_td = +-v_max enters through the v_td column, x_pi frozen
+            self.modes[1] = (A, B)
+            self.modes[-1] = (A, B)
+        else:
+            self.modes = {0: (A, B)}
+
+    def pi_mode(self, x, w_ref):
+        """PI mode at state x: 0 linear, +1/-1 at the voltage limit (clamping anti-windup)."""
+        v = self.p.kp * (w_ref - x[self.iw_td]) + x[self.ix_pi]
+        if v > self.p.v_max:
+            return 1
+        if v < -self.p.v_max:
+            return -1
+        return 0
+
+    def v_td(self, x, u):
+        """Top-drive armature voltage [V] at state x and inputs u."""
+        if not self.with_pi:
+            return u[U_V_TD]
+        v = self.p.kp * (u[U_W_REF] - x[self.iw_td]) + x[self.ix_pi]
+        return min(max(v, -self.p.v_max), self.p.v_max)
+
+    def discretize(self, h, mode=0):
+        """(Phi, Gamma, gamma_f) of the exact zero-order-hold discretisation over h [s]."""
+        A, B = self.modes[mode]
+        nx = self.nx
+        m = np.zeros((nx + N_INPUTS + 1, nx + N_INPUTS + 1))
+        m[:nx, :nx] = A
+        m[:nx, nx:nx + N_INPUTS] = B
+        m[:nx, -1] = self.bf
+        E = expm(m * h)
+        return (np.ascontiguousarray(E[:nx, :nx]), np.ascontiguousarray(E[:nx, nx:nx + N_INPUTS]),
+                np.ascontiguousarray(E[:nx, -1]))
+
+
+class Stepper:
+    """Advances the rig one communication step at a time, holding its state between calls.
+
+    ``h_max`` [s] is the largest internal step; a communication step H is cut into ceil(H/h_max) equal
+    internal steps. Discretisations are cached per (internal step, PI mode).
+    """
+
+    def __init__(self, p: RigParams, with_pi: bool = False, friction: str = "sampaio_weber", h_max: float = 1e-4):
+        if not (h_max > 0 and math.isfinite(h_max)):
+            raise ValueError(f"h_max must be a positive finite step in s, got {h_max!r}")
+        self.p = p
+        self.sys = LinearRig(p, with_pi)
+        self.law = make_friction(friction, p.c_v, p.f_visc, p.w_th)
+        self.h_max = float(h_max)
+        self.x = np.zeros(self.sys.nx)
+        self.u = np.zeros(N_INPUTS)
+        self.N_f = p.N_f
+        self.tau_r = 0.0        # friction torque T_r of the last internal step [N m]
+        self._cache = {}
+
+    # ----- state capture (for FMU get/set state) -----
+    def get_state(self):
+        return (self.x.copy(), self.u.copy(), self.N_f, self.tau_r)
+
+    def set_state(self, s):
+        x, u, self.N_f, self.tau_r = s
+        self.x = np.array(x, dtype=float)
+        self.u = np.array(u, dtype=float)
+
+    def _disc(self, h, mode):
+        key = (h, mode)
+        d = self._cache.get(key)
+        if d is None:
+            if len(self._cache) > 64:
+                self._cache.clear()
+            d = self._cache[key] = self.sys.discretize(h, mode)
+        return d
+
+    def step(self, H):
+        """Advance by H [s] with the inputs in ``self.u`` held constant."""
+        if not H > 0:
+            raise ValueError(f"communication step must be > 0 s, got {H!r}")
+        m = max(1, math.ceil(H / self.h_max - 1e-9))
+        h = H / m
+        sys, law, p = self.sys, self.law, self.p
+        tau_brk = p.mu_brk * self.N_f * p.r_eff
+        tau_c = p.mu_c * self.N_f * p.r_eff
+        iw = sys.iw_bit
+        u = self.u
+        x = self.x
+        for _ in range(m):
+            mode = sys.pi_mode(x, u[U_W_REF]) if sys.with_pi else 0
+            Phi, Gam, gf = self._disc(h, mode)
+            if mode:
+                uu = u.copy()
+                uu[U_V_TD] = mode * p.v_max
+                xp = Phi @ x + Gam @ uu
+            else:
+                xp = Phi @ x + Gam @ u
+            _, tr = law.solve(xp[iw], gf[iw], tau_brk, tau_c)
+            x = xp - gf * tr
+            self.tau_r = tr
+        self.x = x
+
+    # ----- outputs -----
+    def outputs(self):
+        """Named outputs at the current state (SI units)."""
+        s, x, p = self.sys, self.x, self.p
+        n = s.n
+        i_bm = x[s.ii_bm]
+        return {
+            "phi_bit": x[0], "phi_td": x[n - 1], "w_bit": x[s.iw_bit], "w_td": x[s.iw_td],
+            "twist": x[n - 1] - x[0],
+            "i_td": x[s.ii_td], "i_bm": i_bm,
+            "tau_td": p.k_t * x[s.ii_td],
+            "tau_bm": (p.k_t * i_bm if p.bm_model == "dc" else 0.0) + self.u[U_TAU_EXT],
+            "tau_fric": self.tau_r,
+            "v_td": s.v_td(x, self.u),
+            "stuck": float(abs(x[s.iw_bit]) < 10 * p.w_th),
+        }
