@@ -19,22 +19,29 @@ SIGNALS = ("w_bit", "w_td", "phi_bit", "phi_td", "twist", "i_td", "i_bm", "tau_t
            "v_td", "stuck")
 
 
-def simulate(p: RigParams, stop_time, h=1e-3, bit=None, friction="sampaio_weber", h_max=1e-3, every=1):
-    """Run from rest to ``stop_time`` [s] at communication step ``h`` [s]; return dict of arrays.
+def simulate(p: RigParams, stop_time, h=1e-3, bit=None, friction="sampaio_weber", h_max=1e-3, every=1,
+             start=None):
+    """Run from rest (or from ``start``) to ``stop_time`` [s] at communication step ``h`` [s]; dict of arrays.
 
     ``bit``: a controller with ``command(t, w_bit, w_td) -> tau`` [N m] (see controllers), or None.
-    Results are recorded every ``every`` steps, starting at t = 0. Time is k * h from an integer counter.
+    ``start``: (k0, stepper_state) to continue from step k0 (time k0 * h) with a saved stepper state.
+    Results are recorded every ``every`` steps. Time is k * h from an integer counter.
+    The returned dict also holds ``"_final"``: (k_end, stepper_state) to continue from.
     """
     nsteps = int(round(stop_time / h))
     if not math.isclose(nsteps * h, stop_time, rel_tol=1e-9):
         raise ValueError(f"stop_time {stop_time} s is not a whole multiple of the step {h} s")
     st = Stepper(p, with_pi=True, friction=friction, h_max=min(h_max, h))
     st.u[U_W_REF] = p.w_ref
-    nrec = nsteps // every + 1
+    k0 = 0
+    if start is not None:
+        k0, state = start
+        st.set_state(state)
+    nrec = (nsteps - k0) // every + 1
     rec = {k: np.empty(nrec) for k in ("time", *SIGNALS, "tau_cmd")}
     j = 0
     tau = 0.0
-    for k in range(nsteps + 1):
+    for k in range(k0, nsteps + 1):
         t = k * h
         o = st.outputs()
         if bit is not None:
@@ -43,7 +50,7 @@ def simulate(p: RigParams, stop_time, h=1e-3, bit=None, friction="sampaio_weber"
             st.u[U_V_BM] = bit_motor_voltage(p, tau) if tau else 0.0
         else:
             st.u[U_TAU_EXT] = tau
-        if k % every == 0:
+        if (k - k0) % every == 0:
             o = st.outputs()
             rec["time"][j] = t
             for s in SIGNALS:
@@ -52,4 +59,6 @@ def simulate(p: RigParams, stop_time, h=1e-3, bit=None, friction="sampaio_weber"
             j += 1
         if k < nsteps:
             st.step(h)
-    return {k: v[:j] for k, v in rec.items()}
+    out = {k: v[:j] for k, v in rec.items()}
+    out["_final"] = (nsteps, st.get_state())
+    return out

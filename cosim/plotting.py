@@ -1,0 +1,75 @@
+"""The paper's figure pairs from a results file: speeds (top drive and bit) and torques (top drive and J1 motor),
+with the windows where the J1 torque was on shaded. Reads result files only; needs no rerun.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["plot_pair", "on_windows"]
+
+# same colours as the paper: top drive green, J1 blue
+C_TD, C_BIT = "tab:green", "tab:blue"
+
+
+def _col(data, name):
+    for k in (name, f"rig.{name}"):
+        if k in data:
+            return np.asarray(data[k])
+    matches = [k for k in data if k.endswith("." + name)]
+    if matches:
+        return np.asarray(data[matches[0]])
+    raise KeyError(f"result has no column {name!r}; columns: {sorted(data)}")
+
+
+def on_windows(t, cmd):
+    """[(t0, t1)] where the J1 command is non-zero."""
+    on = np.asarray(cmd) != 0
+    if not on.any():
+        return []
+    edges = np.flatnonzero(np.diff(on.astype(int)))
+    starts = [t[0]] if on[0] else []
+    ends = []
+    for e in edges:
+        (starts if not on[e] else ends).append(t[e + 1])
+    if on[-1]:
+        ends.append(t[-1])
+    return list(zip(starts, ends))
+
+
+def plot_pair(data, out_prefix, title="", windows=None):
+    """Write ``<out_prefix>_speed.png`` and ``<out_prefix>_torque.png``; return the two paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    t = _col(data, "time")
+    if windows is None:
+        try:
+            windows = on_windows(t, _col(data, "tau_cmd"))
+        except KeyError:
+            windows = []
+    out_prefix = Path(out_prefix)
+    out_prefix.parent.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for kind, sigs, ylabel in (("speed", (("w_td", "top drive w_td", C_TD), ("w_bit", "bit J1 w_bit", C_BIT)),
+                                "angular speed [rad/s]"),
+                               ("torque", (("tau_td", "top-drive motor tau_td", C_TD),
+                                           ("tau_bm", "J1 motor tau_bm", C_BIT)), "torque [N m]")):
+        fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
+        for a, b in windows:
+            ax.axvspan(a, b, color="0.85", lw=0, label="J1 torque on" if (a, b) == windows[0] else None)
+        for name, label, c in sigs:
+            ax.plot(t, _col(data, name), color=c, lw=0.9, label=label)
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(ylabel)
+        ax.set_xlim(t[0], t[-1])
+        ax.grid(alpha=0.3)
+        ax.legend(loc="upper left", fontsize=8, ncol=3)
+        ax.set_title(title, fontsize=9)
+        fig.tight_layout()
+        p = Path(f"{out_prefix}_{kind}.png")
+        fig.savefig(p)
+        plt.close(fig)
+        paths.append(p)
+    return paths
