@@ -113,16 +113,24 @@ class LinearRig:
         return min(max(v, -self.p.v_max), self.p.v_max)
 
     def discretize(self, h, mode=0):
-        """(Phi, Gamma, gamma_f) of the exact zero-order-hold discretisation over h [s]."""
+        """(Phi, Gamma, gamma_f, gamma_r) of the exact discretisation over h [s].
+
+        Phi, Gamma: zero-order hold of x and u. For the friction torque: gamma_f is the response to a constant
+        unit torque; gamma_r the response to a torque ramping from 0 to 1 over the step (first-order hold), so
+        a torque going linearly from T0 to T1 contributes (gamma_f - gamma_r) T0 + gamma_r T1.
+        """
         A, B = self.modes[mode]
         nx = self.nx
-        m = np.zeros((nx + N_INPUTS + 1, nx + N_INPUTS + 1))
+        na = nx + N_INPUTS + 3
+        m = np.zeros((na, na))
         m[:nx, :nx] = A
         m[:nx, nx:nx + N_INPUTS] = B
-        m[:nx, -1] = self.bf
+        m[:nx, nx + N_INPUTS] = self.bf                 # constant unit torque
+        m[:nx, nx + N_INPUTS + 1] = self.bf / h         # ramp r(s) = s/h ...
+        m[nx + N_INPUTS + 1, nx + N_INPUTS + 2] = 1.0   # ... r' = c, c = 1
         E = expm(m * h)
         return (np.ascontiguousarray(E[:nx, :nx]), np.ascontiguousarray(E[:nx, nx:nx + N_INPUTS]),
-                np.ascontiguousarray(E[:nx, -1]))
+                np.ascontiguousarray(E[:nx, nx + N_INPUTS]), np.ascontiguousarray(E[:nx, nx + N_INPUTS + 2]))
 
 
 class Stepper:
@@ -132,13 +140,15 @@ class Stepper:
     internal steps. Discretisations are cached per (internal step, PI mode).
     """
 
-    def __init__(self, p: RigParams, with_pi: bool = False, friction: str = "sampaio_weber", h_max: float = 1e-4):
+    def __init__(self, p: RigParams, with_pi: bool = False, friction: str = "sampaio_weber", h_max: float = 1e-3,
+                 trapezoid: bool = True):
         if not (h_max > 0 and math.isfinite(h_max)):
             raise ValueError(f"h_max must be a positive finite step in s, got {h_max!r}")
         self.p = p
         self.sys = LinearRig(p, with_pi)
         self.law = make_friction(friction, p.c_v, p.f_visc, p.w_th)
         self.h_max = float(h_max)
+        self.trapezoid = bool(trapezoid)
         self.x = np.zeros(self.sys.nx)
         self.u = np.zeros(N_INPUTS)
         self.N_f = p.N_f
@@ -173,19 +183,33 @@ class Stepper:
         tau_brk = p.mu_brk * self.N_f * p.r_eff
         tau_c = p.mu_c * self.N_f * p.r_eff
         iw = sys.iw_bit
+        wth = p.w_th
         u = self.u
         x = self.x
         for _ in range(m):
             mode = sys.pi_mode(x, u[U_W_REF]) if sys.with_pi else 0
-            Phi, Gam, gf = self._disc(h, mode)
+            Phi, Gam, gf, gr = self._disc(h, mode)
             if mode:
                 uu = u.copy()
                 uu[U_V_TD] = mode * p.v_max
                 xp = Phi @ x + Gam @ uu
             else:
                 xp = Phi @ x + Gam @ u
-            _, tr = law.solve(xp[iw], gf[iw], tau_brk, tau_c)
-            x = xp - gf * tr
+            tr0 = self.tau_r
+            w0 = x[iw]
+            done = False
+            if self.trapezoid and abs(w0) > wth:
+                # slip at the start: first-order hold of the friction torque (trapezoidal, 2nd order), kept
+                # only if the bit is still slipping the same way at the end of the step
+                g1 = gr[iw]
+                w1, tr = law.solve(xp[iw] - (gf[iw] - g1) * tr0, g1, tau_brk, tau_c)
+                if abs(w1) > wth and (w1 > 0) == (w0 > 0):
+                    x = xp - (gf - gr) * tr0 - gr * tr
+                    done = True
+            if not done:
+                # stick or a stick/slip transition in the step: backward Euler (L-stable on Eq. 8's branch)
+                _, tr = law.solve(xp[iw], gf[iw], tau_brk, tau_c)
+                x = xp - gf * tr
             self.tau_r = tr
         self.x = x
 

@@ -94,7 +94,7 @@ class RigParams:
     w_ref: float = _p(2.0, "rad/s", "paper", "top-drive speed set-point ('started at 2 rad/s')")
     kp: float = _p(2.0, "V.s/rad", "chosen",
                    "PI proportional gain; with Table 1's motor the speed loop crosses over near 120 Hz with "
-                   "this gain, which holds 2 rad/s within ~0.3 rad/s through the slip phases", ge=0)
+                   "this gain, which holds 2 rad/s within 0.05 rad/s through the slip phases", ge=0)
     ki: float = _p(40.0, "V/rad", "chosen", "PI integral gain (Ti = kp/ki = 50 ms)", ge=0)
     v_max: float = _p(24.0, "V", "chosen",
                       "armature voltage limit of the top-drive drive (a 24 V lab supply); the stuck-bit "

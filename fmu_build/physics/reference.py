@@ -143,7 +143,13 @@ def reference_simulate(p: RigParams, t_end, t_out, bit_windows=(), rtol=1e-10, a
         stats["nfev"] += sol.nfev
         stats["njev"] += sol.njev
         stats["segments"] += 1
-    return _signals(p, rig, t_out, out), stats
+    sig = _signals(p, rig, t_out, out)
+    cmd = np.zeros_like(t_out)
+    for (a, b, lvl) in bit_windows:
+        cmd[(t_out >= a) & (t_out < b)] = lvl
+    sig["tau_cmd"] = cmd
+    sig["tau_bm"] = p.k_t * sig["i_bm"] if p.bm_model == "dc" else cmd.copy()
+    return sig, stats
 
 
 def _signals(p, rig, t, Y):

@@ -1,0 +1,73 @@
+"""The fast stepper against the independent reference solver and the stored reference traces."""
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.compare import compare, load_tolerances
+from cosim.reference_traces import REFERENCE_SCENARIOS, SIGNALS, reference_for
+from cosim.results import read_csv
+from cosim.scenario import load
+from fmu_build.physics import metrics
+from fmu_build.physics.simulate import simulate
+
+REF = Path(__file__).parent / "reference"
+
+
+def test_every_reference_scenario_has_a_trace():
+    names = REFERENCE_SCENARIOS()
+    assert {"baseline", "bit_torque_15s", "bit_torque_14s", "bit_torque_13_25s", "bit_torque_accelerating"} <= set(names)
+    for n in names:
+        d = read_csv(REF / f"{n}.csv")
+        assert list(d) == ["time", *SIGNALS]
+        meta = json.loads((REF / f"{n}.json").read_text())
+        assert meta["rtol"] == 1e-10 and meta["signals"] == list(SIGNALS)
+        # the reference's own convergence: 10x looser rtol moves nothing that matters
+        c = meta["convergence"]
+        assert abs(c["onset_shift_s"]) < 1e-5 and c["breakaway_max_shift_s"] < 1e-4
+        assert c["max_abs_diff_before_onset"]["w_bit"] < 1e-8
+
+
+@pytest.mark.parametrize("name", REFERENCE_SCENARIOS())
+def test_fast_stepper_matches_reference(name):
+    sc = load(name)
+    ref = read_csv(REF / f"{name}.csv")
+    r = simulate(sc.params, sc.stop_time, sc.step, bit=sc.bit_controller(), h_max=sc.h_max)
+    failures = compare(r, ref, w_ref=sc.params.w_ref, windows=sc.windows)
+    assert not failures, f"{name}: " + "; ".join(map(str, failures))
+
+
+def test_compare_catches_a_coarse_step():
+    """The comparison is not toothless: a 5 ms internal step in the ideal-source baseline fails it."""
+    sc = load("baseline_ideal")
+    ref = read_csv(REF / "baseline_ideal.csv")
+    r = simulate(sc.params, sc.stop_time, 5e-3, h_max=5e-3)
+    failures = compare(r, ref, w_ref=2.0, windows=sc.windows)
+    assert any("breakaway" in f.what or "period" in f.what for f in failures)
+
+
+def test_stored_trace_is_what_the_reference_solver_gives():
+    """Regenerating (here on a shorter span) reproduces the stored trace: the traces are not stale."""
+    sig, _ = reference_for("baseline")
+    ref = read_csv(REF / "baseline.csv")
+    for s in ("w_bit", "w_td", "tau_td"):
+        np.testing.assert_allclose(sig[s], ref[s], rtol=1e-7, atol=1e-7, err_msg=f"{s} differs from the stored trace")
+
+
+def test_fast_stepper_second_order_in_slip():
+    """Halving the internal step cuts the onset and period error vs the reference by about 4x (2nd order)."""
+    sc = load("baseline")
+    sig, _ = reference_for("baseline", interval=1e-3)
+    on_ref = metrics.onset_time(sig["time"], sig["w_bit"], 2.0)
+    errs = []
+    for h in (4e-3, 2e-3):
+        r = simulate(sc.params, 12.0, h, h_max=h)
+        errs.append(abs(metrics.onset_time(r["time"], r["w_bit"], 2.0) - on_ref))
+    assert errs[1] < errs[0] / 2.5, errs
+
+
+def test_tolerances_have_reasons():
+    tol = load_tolerances()
+    for name, c in tol["pointwise"].items():
+        assert c["reason"], name
