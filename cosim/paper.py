@@ -63,6 +63,11 @@ def scenario_metrics(sc: Scenario, r, ctrl=None):
         out["w_bit_on"], out["w_td_on"] = float(wb[k]), float(wt[k])
         out["dw_bit_on"] = float((wb[k + 1] - wb[k - 1]) / (2 * sc.step))
         out["transient_rms"] = transient(t, wb, wt, t_on)
+        br = metrics.breakaways(t, wb, w_ref)
+        prev = br[br <= t_on]
+        if prev.size and br.size >= 2:
+            T = float(np.median(np.diff(br[br <= t_on + 1e-9]))) if prev.size >= 2 else float(np.diff(br[:2])[0])
+            out["phase_on"] = float((t_on - prev[-1]) / T)   # phase in our limit cycle (0 = breakaway)
     return out
 
 
@@ -256,7 +261,8 @@ def report(out="out", n_phases=60, with_sensitivity=True, scenarios=None, log=pr
         from .plotting import plot_pair
         plot_pair(r, out / name, title=f"{name}: {sc.title}")
         log(f"{name:28s} {wall:5.2f} s  onset {m[name]['onset']:.3f} s  " +
-            "  ".join(f"{k}: sev {w['severity']:.3f}" for k, w in m[name]["windows"].items()))
+            "  ".join(f"{k}: sev {w['severity']:.3f}" for k, w in m[name]["windows"].items()) +
+            (f"  switch-on phase {m[name]['phase_on']:.3f}" if "phase_on" in m[name] else ""))
     sweep = phase_sweep(load("baseline").params, n_phases=n_phases) if n_phases else None
     if sweep:
         _plot_sweep(sweep, out / "phase_sweep.png")
@@ -321,6 +327,10 @@ def _write_md(path, C, m, sweep, walls):
             L.append(f"| {name} | {_f(mm['onset'])} | {k} [{w['t0']:g}, {w['t1']:g}] | {_f(w['severity'])} | "
                      f"{_f(w['stick_fraction'], '.2f')} | {_f(w['period'])} | {_f(w['w_bit_min'], '.2f')}.."
                      f"{_f(w['w_bit_max'], '.2f')} | {walls[name]:.2f} |")
+    L += ["", "Switch-on phase in our limit cycle (0 = breakaway, phase sweep below): " + ", ".join(
+        f"{n} {mm['phase_on']:.3f}" for n, mm in m.items() if "phase_on" in mm) + ".",
+          "The paper's absolute times land at these phases of our cycle; the triggered scenarios switch on at "
+          "the equivalent phases (the speed crossings) whatever the cycle's timing."]
     L += ["", "Figures: `<scenario>_speed.png`, `<scenario>_torque.png` (the paper's pairs), `phase_sweep.png`.", ""]
     if sweep:
         L += ["## Phase sweep", "", "| phase | t_on [s] | w_bit [rad/s] | w_td [rad/s] | accel [rad/s2] | "

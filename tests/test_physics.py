@@ -169,3 +169,17 @@ def test_stepper_rejects_bad_step(paper):
         st.step(0.0)
     with pytest.raises(ValueError, match="h_max"):
         Stepper(paper, h_max=float("nan"))
+
+
+def test_other_rig_with_per_element_arrays(paper):
+    """A 5-DOF rig from per-element arrays: breakaway comes when the twist torque reaches T_brk."""
+    p = paper.with_(n=5, J_elements=(0.02, 1e-5, 1e-5, 1e-5, 4e-4), k_elements=(1.0, 1.0, 1.0, 1.0),
+                    b_elements=(0.05, 0.05, 0.05, 0.05))
+    from fmu_build.physics.simulate import simulate
+    from fmu_build.physics.metrics import onset_time
+    r = simulate(p, 12.0, 1e-3)
+    k_whole = 1 / sum(1 / k for k in p.stiffnesses())      # 0.25 N m/rad
+    t_wind = p.tau_brk / k_whole / p.w_ref                  # time to wind up the breakaway twist at w_ref
+    assert onset_time(r["time"], r["w_bit"], p.w_ref) == pytest.approx(t_wind, abs=0.3)
+    with pytest.raises(ParameterError, match="k_elements must have 4 entries"):
+        paper.with_(n=5, k_elements=(1.0, 1.0))
