@@ -17,6 +17,17 @@ def _cmd_report(a):
     return 0
 
 
+def _cmd_build(a):
+    from fmu_build.build import build_all, FMU_NAMES
+    from .fmu_docs import write_variable_table
+    paths = build_all(a.dest, names=a.names or FMU_NAMES)
+    for p in paths:
+        print(f"built {p}")
+    if a.docs:
+        print(f"wrote {write_variable_table(paths, a.docs)}")
+    return 0
+
+
 def _cmd_list(a):
     from .scenario import list_scenarios, load
     for n in list_scenarios():
@@ -40,6 +51,11 @@ def main(argv=None):
     p.add_argument("--phases", type=int, default=60, help="phases of the phase sweep (0: skip)")
     p.add_argument("--no-sensitivity", action="store_true", help="skip the element-damping sensitivity study")
     p.set_defaults(fn=_cmd_report)
+    p = sub.add_parser("build", help="build the FMUs with pythonfmu")
+    p.add_argument("names", nargs="*", help="FMUs to build (default: all)")
+    p.add_argument("--dest", default="build/fmus", help="output folder (default: build/fmus, git-ignored)")
+    p.add_argument("--docs", default=None, help="also write the variable table (markdown) to this file")
+    p.set_defaults(fn=_cmd_build)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")

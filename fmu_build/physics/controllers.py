@@ -60,8 +60,16 @@ class TimedBitTorque:
                 raise ValueError(f"bit-torque window must have t_off > t_on, got ({a}, {b})")
         self.level = float(level)
 
+    EPS = 1e-9  # s: a time within 1 ns of a switch counts as at it (hosts compute time as t + h or k * h)
+
     def command(self, t, w_bit=None, w_td=None):
-        return self.level if any(a <= t < b for a, b in self.windows) else 0.0
+        e = self.EPS
+        return self.level if any(a - e <= t < b - e for a, b in self.windows) else 0.0
+
+    peek = command
+
+    def commit(self, t, w_bit=None, w_td=None):
+        pass
 
     def switch_times(self):
         return sorted({t for w in self.windows for t in w})
@@ -85,17 +93,31 @@ class TriggeredBitTorque:
         self.t_on = None
         self._prev = None
 
-    def command(self, t, w_bit, w_td):
-        d = w_bit - w_td
-        if self.t_on is None and t >= self.t_arm and self._prev is not None:
-            if self.direction == "falling" and self._prev > self.threshold >= d:
-                self.t_on = t
-            elif self.direction == "rising" and self._prev < -self.threshold <= d:
-                self.t_on = t
-        self._prev = d
-        if self.t_on is not None and t < self.t_on + self.hold:
+    def _fires(self, t, d):
+        if self.t_on is not None or t < self.t_arm or self._prev is None:
+            return False
+        if self.direction == "falling":
+            return self._prev > self.threshold >= d
+        return self._prev < -self.threshold <= d
+
+    def peek(self, t, w_bit, w_td):
+        """The command [N m] at time t [s] for these speeds, without changing the controller's state."""
+        t_on = t if self._fires(t, w_bit - w_td) else self.t_on
+        if t_on is not None and t < t_on + self.hold:
             return self.level if self.direction == "falling" else -self.level
         return 0.0
+
+    def commit(self, t, w_bit, w_td):
+        """Take the speeds at time t [s] as seen: arm/fire the trigger."""
+        d = w_bit - w_td
+        if self._fires(t, d):
+            self.t_on = t
+        self._prev = d
+
+    def command(self, t, w_bit, w_td):
+        tau = self.peek(t, w_bit, w_td)
+        self.commit(t, w_bit, w_td)
+        return tau
 
 
 BIT_CONTROLLERS = {"timed": TimedBitTorque, "triggered": TriggeredBitTorque}

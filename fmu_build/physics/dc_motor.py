@@ -29,3 +29,10 @@ def steady_state(v, tau_load, b, R, k_t, k_e):
     w = (k_t * v / R - tau_load) / (b + k_t * k_e / R)
     i = (v - k_e * w) / R
     return w, i
+
+
+def step_current(i, v, w, h, L, R, k_e):
+    """Armature current [A] after h [s] with v [V] and w [rad/s] held: exact solution of Eq. 2."""
+    import math
+    a = math.exp(-R * h / L)
+    return i * a + (1.0 - a) * (v - k_e * w) / R

@@ -3,7 +3,7 @@
 The rig without bit-rock friction is linear, x' = A x + B u + b_f tau_f, with
 
     x = [phi_0..phi_{n-1}, w_0..w_{n-1}, i_td, i_bm (, x_pi)]      (DOF 0 = bit J1, DOF n-1 = top drive)
-    u = [v_td, v_bm, tau_ext, w_ref]                                held constant over a step (zero-order hold)
+    u = [v_td, v_bm, tau_ext, w_ref, tau_top]                       held constant over a step (zero-order hold)
 
 and tau_f = -T_r(w_0) the friction torque on J1. Over an internal step h the linear part is propagated exactly
 (``expm`` of the augmented matrix), and the friction torque is taken constant at its end-of-step value
@@ -29,21 +29,26 @@ from .chain import chain_matrices
 from .friction import make_friction
 from .params import RigParams
 
-__all__ = ["LinearRig", "Stepper", "U_V_TD", "U_V_BM", "U_TAU_EXT", "U_W_REF"]
+__all__ = ["LinearRig", "Stepper", "U_V_TD", "U_V_BM", "U_TAU_EXT", "U_W_REF", "U_TAU_TD"]
 
-U_V_TD, U_V_BM, U_TAU_EXT, U_W_REF = range(4)
-N_INPUTS = 4
+U_V_TD, U_V_BM, U_TAU_EXT, U_W_REF, U_TAU_TD = range(5)
+N_INPUTS = 5
 
 
 class LinearRig:
     """The matrices of the linear part of the rig for parameters ``p``.
 
     ``with_pi``: include the PI speed controller (inputs w_ref; v_td is then the controller's output).
+    ``td_motor``: include the top-drive motor's electrical part; without it the top DOF is driven by the
+    external torque input ``tau_top`` (the string alone, as in the DrillString FMU).
     """
 
-    def __init__(self, p: RigParams, with_pi: bool = False):
+    def __init__(self, p: RigParams, with_pi: bool = False, td_motor: bool = True):
+        if with_pi and not td_motor:
+            raise ValueError("the PI speed controller needs the top-drive motor (td_motor=True)")
         self.p = p
         self.with_pi = with_pi
+        self.td_motor = td_motor
         n = self.n = p.n
         J = np.asarray(p.inertias())
         M, K, Bd = chain_matrices(J, p.stiffnesses(), p.dampings())
@@ -63,12 +68,14 @@ class LinearRig:
         A[:n, n:2 * n] = np.eye(n)
         A[n:2 * n, :n] = -K * Jinv[:, None]
         A[n:2 * n, n:2 * n] = -Bd * Jinv[:, None]
-        # top-drive motor: torque on DOF n-1, back-EMF from w_{n-1}
-        A[self.iw_td, self.ii_td] = p.k_t / J[n - 1]
-        A[self.ii_td, self.ii_td] = -p.R_arm / p.L_arm
-        A[self.ii_td, self.iw_td] = -p.k_e / p.L_arm
         B = np.zeros((nx, N_INPUTS))
-        B[self.ii_td, U_V_TD] = 1 / p.L_arm
+        B[self.iw_td, U_TAU_TD] = 1 / J[n - 1]
+        if td_motor:
+            # top-drive motor: torque on DOF n-1, back-EMF from w_{n-1}
+            A[self.iw_td, self.ii_td] = p.k_t / J[n - 1]
+            A[self.ii_td, self.ii_td] = -p.R_arm / p.L_arm
+            A[self.ii_td, self.iw_td] = -p.k_e / p.L_arm
+            B[self.ii_td, U_V_TD] = 1 / p.L_arm
         # J1 motor
         if p.bm_model == "dc":
             A[self.iw_bit, self.ii_bm] = p.k_t / J[0]
@@ -141,11 +148,11 @@ class Stepper:
     """
 
     def __init__(self, p: RigParams, with_pi: bool = False, friction: str = "sampaio_weber", h_max: float = 1e-3,
-                 trapezoid: bool = True):
+                 trapezoid: bool = True, td_motor: bool = True):
         if not (h_max > 0 and math.isfinite(h_max)):
             raise ValueError(f"h_max must be a positive finite step in s, got {h_max!r}")
         self.p = p
-        self.sys = LinearRig(p, with_pi)
+        self.sys = LinearRig(p, with_pi, td_motor)
         self.law = make_friction(friction, p.c_v, p.f_visc, p.w_th)
         self.h_max = float(h_max)
         self.trapezoid = bool(trapezoid)
@@ -154,6 +161,15 @@ class Stepper:
         self.N_f = p.N_f
         self.tau_r = 0.0        # friction torque T_r of the last internal step [N m]
         self._cache = {}
+
+    def retune(self, **friction_params):
+        """Change friction parameters (mu_brk, mu_c, f_visc, r_eff, c_v, w_th) between steps; the linear part
+        is unchanged, so the cached discretisations stay valid."""
+        bad = sorted(set(friction_params) - {"mu_brk", "mu_c", "f_visc", "r_eff", "c_v", "w_th"})
+        if bad:
+            raise ValueError(f"only friction parameters can be retuned during a run, not {bad}")
+        self.p = self.p.with_(**friction_params)
+        self.law = make_friction(self.law.name, self.p.c_v, self.p.f_visc, self.p.w_th)
 
     # ----- state capture (for FMU get/set state) -----
     def get_state(self):
@@ -223,7 +239,7 @@ class Stepper:
             "phi_bit": x[0], "phi_td": x[n - 1], "w_bit": x[s.iw_bit], "w_td": x[s.iw_td],
             "twist": x[n - 1] - x[0],
             "i_td": x[s.ii_td], "i_bm": i_bm,
-            "tau_td": p.k_t * x[s.ii_td],
+            "tau_td": (p.k_t * x[s.ii_td] if s.td_motor else 0.0) + self.u[U_TAU_TD],
             "tau_bm": (p.k_t * i_bm if p.bm_model == "dc" else 0.0) + self.u[U_TAU_EXT],
             "tau_fric": self.tau_r,
             "v_td": s.v_td(x, self.u),

@@ -1,0 +1,98 @@
+"""BitTorqueController: the paper's method, a torque on the bit J1 switched on at the right moment.
+
+mode 'timed': level [N m] during [t_on, t_off), 0 outside (Figs. 5-12).
+mode 'triggered': armed at t_arm, switches on when the measured bit speed crosses the top-drive speed
+(direction 'falling': the bit decelerates, torque +level; 'rising': it accelerates, torque -level: always
+against the bit's acceleration), and holds for ``hold`` seconds.
+
+Outputs: tau [N m] the torque command (for an ideal torque source), v [V] the voltage that gives it with the
+DC J1 motor at the set-point speed (R tau / k_t + k_e w_ref when on, 0 V when off), active. The triggered
+form reads the inputs at the communication point: outputs depend directly on w_bit and w_td.
+Sign: positive torque accelerates the bit (the paper's "-0.29 N m" is +0.29 N m here; docs/conventions.md).
+"""
+from fmu_build.physics.controllers import TimedBitTorque, TriggeredBitTorque
+from fmu_build.physics.params import PARAMETER_SETS
+from fmu_build.slaves.base import SlaveBase, V
+
+P = PARAMETER_SETS["paper"]
+_DEP = ("w_bit", "w_td")
+
+
+class BitTorqueController(SlaveBase):
+    DESCRIPTION = "Torque on the bit J1 (Sampaio & Weber's method): timed window or triggered at the speed crossing"
+    VARIABLES = (
+        V("w_bit", "input", 0.0, "rad/s", "measured bit speed"),
+        V("w_td", "input", 0.0, "rad/s", "measured top-drive speed"),
+        V("tau", "output", 0.0, "N.m", "J1 torque command, positive accelerates the bit", depends=_DEP,
+          extra={"getter": "out_tau"}),
+        V("v", "output", 0.0, "V", "J1 DC motor voltage for the command", depends=_DEP, extra={"getter": "out_v"}),
+        V("active", "output", False, "", "true while the torque is on", depends=_DEP, extra={"getter": "out_active"}),
+        V("mode", "parameter", "timed", "", "'timed' (window t_on..t_off) or 'triggered' (speed crossing)",
+          rule=("in", ("timed", "triggered"))),
+        V("level", "parameter", float(P.tau_bm_level), "N.m", "torque magnitude; sign as in the docs",
+          variability="tunable"),
+        V("t_on", "parameter", 15.0, "s", "timed: switch-on time", variability="tunable", rule=("ge", 0)),
+        V("t_off", "parameter", 30.0, "s", "timed: switch-off time", variability="tunable", rule=("ge", 0)),
+        V("t_arm", "parameter", 12.0, "s", "triggered: time from which a crossing switches on", rule=("ge", 0)),
+        V("hold", "parameter", 18.0, "s", "triggered: how long the torque stays on", rule=("gt", 0)),
+        V("direction", "parameter", "falling", "", "triggered: 'falling' or 'rising' crossing of w_bit through w_td",
+          rule=("in", ("falling", "rising"))),
+        V("threshold", "parameter", 0.0, "rad/s", "triggered: crossing offset", rule=("ge", 0)),
+        V("R_arm", "parameter", float(P.R_arm), "Ohm", "J1 motor armature resistance (for v)", rule=("gt", 0)),
+        V("k_t", "parameter", float(P.k_t), "N.m/A", "J1 motor torque constant (for v)", rule=("gt", 0)),
+        V("k_e", "parameter", float(P.k_e), "V.s/rad", "J1 motor back-EMF constant (for v)", rule=("gt", 0)),
+        V("w_ref", "parameter", float(P.w_ref), "rad/s", "set-point speed the voltage is computed for"),
+    )
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._t = float(start_time)
+
+    def setup(self):
+        if not hasattr(self, "_t"):
+            self._t = 0.0
+        self._build()
+
+    def _build(self):
+        self._tuned = (self.level, self.t_on, self.t_off)
+        if self.mode == "timed":
+            if not self.t_off > self.t_on:
+                raise ValueError(f"t_off must be > t_on, got t_on = {self.t_on!r} s, t_off = {self.t_off!r} s")
+            self.ctrl = TimedBitTorque([(self.t_on, self.t_off)], self.level)
+        else:
+            self.ctrl = TriggeredBitTorque(self.t_arm, self.hold, self.level, self.direction, self.threshold)
+
+    def _sync(self):
+        """Tunable level / window changed (e.g. by a master's time event): rebuild, keeping the trigger state."""
+        if (self.level, self.t_on, self.t_off) != self._tuned:
+            old = self.ctrl
+            self._build()
+            if self.mode == "triggered":
+                self.ctrl.t_on, self.ctrl._prev = old.t_on, old._prev
+
+    def out_tau(self):
+        if not self._ready:
+            return 0.0
+        self._sync()
+        return self.ctrl.peek(self._t, self.w_bit, self.w_td)
+
+    def out_v(self):
+        tau = self.out_tau()
+        return self.R_arm * tau / self.k_t + self.k_e * self.w_ref if tau else 0.0
+
+    def out_active(self):
+        return self.out_tau() != 0.0
+
+    def step(self, t, h):
+        self._sync()
+        self.ctrl.commit(t, self.w_bit, self.w_td)
+        self._t = t + h
+
+    def internal_state(self):
+        c = self.ctrl
+        return {"t": self._t, "t_on": getattr(c, "t_on", None), "prev": getattr(c, "_prev", None)}
+
+    def set_internal_state(self, s):
+        self._t = s["t"]
+        self._build()
+        if self.mode == "triggered":
+            self.ctrl.t_on, self.ctrl._prev = s["t_on"], s["prev"]

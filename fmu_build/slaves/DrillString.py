@@ -1,0 +1,45 @@
+"""DrillString: the n-DOF torsional chain (Eq. 3-6) with the top-drive rotor inertia at the top and the bit J1
+with the bit-rock friction (Eq. 7-8 or Karnopp) at the bottom, cut like the Modelica Standard Library cuts
+rotational systems into FMUs: torques in, kinematics out.
+
+Inputs: tau_td [N m] on the top DOF (the top-drive motor's torque), tau_bm [N m] on J1 (the J1 motor's
+torque), N_f [N]. Outputs: angles and speeds of both ends, twist, friction torque: no direct feedthrough.
+The friction stays here, with J1: its slope below w_th (~4e4 N m s/rad) would make a cut at the contact
+unstable at any practical communication step.
+"""
+from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD
+from fmu_build.slaves.base import V
+from fmu_build.slaves.plant import FRICTION, P, STRUCT, PlantSlave, plant_parameters
+
+
+class DrillString(PlantSlave):
+    DESCRIPTION = ("Torsional drill string of the Sampaio & Weber rig: n-DOF lumped chain from the top-drive "
+                   "rotor to the bit J1, with bit-rock friction at J1; torques in, kinematics out")
+    PARAMS = STRUCT + FRICTION
+    VARIABLES = (
+        V("tau_td", "input", 0.0, "N.m", "torque on the top DOF (top-drive motor air-gap torque)"),
+        V("tau_bm", "input", 0.0, "N.m", "torque on J1 from the J1 motor, positive accelerates the bit"),
+        V("N_f", "input", float(P.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
+        V("phi_td", "output", 0.0, "rad", "top-drive angle"),
+        V("phi_bit", "output", 0.0, "rad", "bit (J1) angle"),
+        V("w_td", "output", 0.0, "rad/s", "top-drive angular speed"),
+        V("w_bit", "output", 0.0, "rad/s", "bit (J1) angular speed"),
+        V("twist", "output", 0.0, "rad", "string twist phi_td - phi_bit"),
+        V("tau_fric", "output", 0.0, "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
+        V("stuck", "output", False, "", "true while |w_bit| < 10 w_th (the bit sticks)"),
+        *plant_parameters(STRUCT + FRICTION),
+    )
+
+    def rig_params(self):
+        return super().rig_params(bm_model="ideal")
+
+    def stepper_options(self):
+        return {"td_motor": False}
+
+    def apply_inputs(self, st):
+        st.u[U_TAU_TD] = self.tau_td
+        st.u[U_TAU_EXT] = self.tau_bm
+
+    def publish(self, o):
+        self.phi_td, self.phi_bit, self.w_td, self.w_bit = o["phi_td"], o["phi_bit"], o["w_td"], o["w_bit"]
+        self.twist, self.tau_fric, self.stuck = o["twist"], o["tau_fric"], bool(o["stuck"])

@@ -1,0 +1,63 @@
+"""DrillingRig: the whole plant of Sampaio & Weber in one FMU.
+
+Top-drive DC motor (Eq. 1-2) -> n-DOF lumped string (Eq. 3-6) -> bit inertia J1 with bit-rock friction
+(Eq. 7-8, or Karnopp) and the J1 DC motor (or an ideal torque source). Integrated inside with the stiff-fit
+stepper (exact propagation of the linear part, implicit friction at J1) for any communication step.
+
+Inputs: v_td, v_bm [V], tau_ext [N m], N_f [N], w_ref [rad/s]. Outputs depend on no input directly.
+With ``speed_loop = true`` the top drive's PI speed loop (kp, ki, v_max; clamping anti-windup) runs inside,
+continuous like the drive's own fast loop: v_td is then ignored and w_ref is the set-point.
+"""
+from fmu_build.physics.integrator import U_TAU_EXT, U_V_BM, U_V_TD, U_W_REF
+from fmu_build.slaves.base import V
+from fmu_build.slaves.plant import FRICTION, MOTOR, P, STRUCT, PlantSlave, plant_parameters
+
+
+class DrillingRig(PlantSlave):
+    DESCRIPTION = ("Sampaio & Weber drilling rig: top-drive DC motor, n-DOF torsional string, bit J1 with "
+                   "bit-rock friction (Eq. 7-8) and a J1 DC motor; stiff-fit integrator inside")
+    PARAMS = STRUCT + MOTOR + FRICTION
+    VARIABLES = (
+        V("v_td", "input", 0.0, "V", "top-drive armature voltage (speed_loop false)"),
+        V("v_bm", "input", 0.0, "V", "J1 motor armature voltage (bm_model 'dc')"),
+        V("tau_ext", "input", 0.0, "N.m", "ideal external torque on J1, positive accelerates the bit"),
+        V("N_f", "input", float(P.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
+        V("w_ref", "input", float(P.w_ref), "rad/s", "top-drive speed set-point (speed_loop true)"),
+        V("phi_td", "output", 0.0, "rad", "top-drive angle"),
+        V("phi_bit", "output", 0.0, "rad", "bit (J1) angle"),
+        V("w_td", "output", 0.0, "rad/s", "top-drive angular speed"),
+        V("w_bit", "output", 0.0, "rad/s", "bit (J1) angular speed"),
+        V("twist", "output", 0.0, "rad", "string twist phi_td - phi_bit"),
+        V("i_td", "output", 0.0, "A", "top-drive armature current"),
+        V("i_bm", "output", 0.0, "A", "J1 motor armature current"),
+        V("tau_td", "output", 0.0, "N.m", "top-drive motor torque k_t i_td"),
+        V("tau_bm", "output", 0.0, "N.m", "torque of the J1 motor on J1 (k_t i_bm + tau_ext)"),
+        V("tau_fric", "output", 0.0, "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
+        V("stuck", "output", False, "", "true while |w_bit| < 10 w_th (the bit sticks)"),
+        *plant_parameters(STRUCT + MOTOR + FRICTION),
+        V("bm_model", "parameter", P.bm_model, "", "J1 motor: 'dc' (DC motor driven by v_bm) or 'ideal' "
+          "(none; use tau_ext)", rule=("in", ("dc", "ideal"))),
+        V("speed_loop", "parameter", False, "", "true: the top-drive PI speed loop runs inside (set-point "
+          "w_ref, v_td ignored); false: v_td drives the top-drive motor"),
+        V("kp", "parameter", float(P.kp), "V.s/rad", "internal speed loop: proportional gain", rule=("ge", 0)),
+        V("ki", "parameter", float(P.ki), "V/rad", "internal speed loop: integral gain", rule=("ge", 0)),
+        V("v_max", "parameter", float(P.v_max), "V", "internal speed loop: voltage limit", rule=("gt", 0)),
+    )
+
+    def rig_params(self):
+        return super().rig_params(bm_model=self.bm_model, kp=self.kp, ki=self.ki, v_max=self.v_max)
+
+    def stepper_options(self):
+        return {"with_pi": bool(self.speed_loop)}
+
+    def apply_inputs(self, st):
+        st.u[U_V_TD] = self.v_td
+        st.u[U_V_BM] = self.v_bm
+        st.u[U_TAU_EXT] = self.tau_ext
+        st.u[U_W_REF] = self.w_ref
+
+    def publish(self, o):
+        self.phi_td, self.phi_bit, self.w_td, self.w_bit = o["phi_td"], o["phi_bit"], o["w_td"], o["w_bit"]
+        self.twist, self.i_td, self.i_bm = o["twist"], o["i_td"], o["i_bm"]
+        self.tau_td, self.tau_bm, self.tau_fric = o["tau_td"], o["tau_bm"], o["tau_fric"]
+        self.stuck = bool(o["stuck"])

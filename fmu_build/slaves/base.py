@@ -1,0 +1,263 @@
+"""What every slave of this project shares: declared variables with units, the model structure pythonfmu 0.7
+leaves out, honest state capture, and errors reported through FMI instead of crashing the host.
+
+A slave lists its variables in ``VARIABLES`` (see :class:`V`); this base registers them, writes
+``UnitDefinitions``, a ``unit`` on every Real, ``ModelStructure/Outputs`` with the real ``dependencies`` and a
+complete ``InitialUnknowns`` (pythonfmu 0.7 writes neither), and the model options (state capture,
+serialization, no external tool).
+
+Errors (pythonfmu 0.7 maps a Python exception to fmi2Fatal and ``do_step() -> False`` to fmi2Discard; it has
+no way to return fmi2Error):
+- an invalid parameter found at ``exitInitializationMode`` is logged (status error, naming the variable, the
+  rule and the value) and the call fails (fmi2Fatal from pythonfmu);
+- a non-finite input or an invalid tunable parameter at a step is logged and ``fmi2DoStep`` returns
+  fmi2Discard; the instance keeps its last good state.
+
+State: ``_get_fmu_state`` captures every registered variable plus ``internal_state()`` (the integrator's
+state vector, mode flags, counters); serialization is JSON with floats written by ``repr``, so a restored
+instance continues bit-identically.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from xml.etree.ElementTree import Element, SubElement
+
+from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real, String
+from pythonfmu.default_experiment import DefaultExperiment
+from pythonfmu.enums import Fmi2Initial, Fmi2Status
+
+__all__ = ["V", "SlaveBase", "MODEL_OPTIONS", "UNITS"]
+
+# FMI model options our FMUs declare (passed to pythonfmu's builder)
+MODEL_OPTIONS = dict(needsExecutionTool=False, canHandleVariableCommunicationStepSize=True,
+                     canGetAndSetFMUstate=True, canSerializeFMUstate=True,
+                     canBeInstantiatedOnlyOncePerProcess=False, canInterpolateInputs=False)
+
+# SI units used by the variables: name -> exponents of the base units
+UNITS = {
+    "s": dict(s=1), "m": dict(m=1), "N": dict(kg=1, m=1, s=-2), "Pa": dict(kg=1, m=-1, s=-2),
+    "kg/m3": dict(kg=1, m=-3), "rad": dict(rad=1), "rad/s": dict(rad=1, s=-1), "rad/s2": dict(rad=1, s=-2),
+    "N.m": dict(kg=1, m=2, s=-2), "N.m/rad": dict(kg=1, m=2, s=-2, rad=-1),
+    "N.m.s/rad": dict(kg=1, m=2, s=-1, rad=-1), "kg.m2": dict(kg=1, m=2), "A": dict(A=1),
+    "V": dict(kg=1, m=2, s=-3, A=-1), "Ohm": dict(kg=1, m=2, s=-3, A=-2), "H": dict(kg=1, m=2, s=-2, A=-2),
+    "N.m/A": dict(kg=1, m=2, s=-2, A=-1), "V.s/rad": dict(kg=1, m=2, s=-2, A=-1, rad=-1),
+    "V/rad": dict(kg=1, m=2, s=-3, A=-1, rad=-1), "s/rad": dict(s=1, rad=-1),
+}
+
+_CAUS = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter}
+_VARI = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
+         "discrete": Fmi2Variability.discrete, "continuous": Fmi2Variability.continuous}
+_TYPES = {float: Real, int: Integer, bool: Boolean, str: String}
+
+
+@dataclass
+class V:
+    """One FMU variable. ``depends``: for an output, the inputs it depends on directly (feedthrough)."""
+    name: str
+    causality: str          # input | output | parameter
+    start: object           # start value (inputs, parameters); the type (float/int/bool/str) sets the FMI type
+    unit: str               # key of UNITS, or "1" (dimensionless) or "" (not a quantity)
+    description: str
+    variability: str = ""   # default: continuous (Real in/out), discrete (others), fixed (parameters)
+    depends: tuple = ()
+    rule: tuple = ()        # validation: ("gt", 0) | ("ge", 0) | ("in", (...)) | ("int_ge", 2)
+    extra: dict = field(default_factory=dict)
+
+
+class SlaveBase(Fmi2Slave):
+    """Base of every slave. Subclasses set VARIABLES, DESCRIPTION, DEFAULT_EXPERIMENT and implement
+    ``setup()`` (after parameters are final), ``step(t, h)`` and ``internal_state()/set_internal_state()``."""
+
+    VARIABLES: tuple = ()
+    DESCRIPTION = ""
+    DEFAULT_EXPERIMENT = (0.0, 40.0, 1e-3)   # start, stop, step [s]
+
+    author = "drillsim developers"
+    license = "MIT"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self.description = self.DESCRIPTION
+        s0, s1, h = self.DEFAULT_EXPERIMENT
+        self.default_experiment = DefaultExperiment(start_time=s0, stop_time=s1, step_size=h)
+        self._spec = {}
+        for v in self.VARIABLES:
+            self._register(v)
+        self._ready = False
+        self._failed = None
+
+    # ----- variables -----
+    def _register(self, v: V):
+        typ = _TYPES[type(v.start)]
+        setattr(self, v.name, v.start)
+        caus = _CAUS[v.causality]
+        if v.variability:
+            vari = _VARI[v.variability]
+        elif v.causality == "parameter":
+            vari = Fmi2Variability.fixed
+        else:
+            vari = Fmi2Variability.continuous if typ is Real else Fmi2Variability.discrete
+        kw = dict(causality=caus, variability=vari, description=self._describe(v))
+        if "getter" in v.extra:   # an output computed on request (direct feedthrough of the inputs)
+            method = v.extra["getter"]
+            kw["getter"] = lambda: getattr(self, method)()
+        if v.causality == "output":
+            kw["initial"] = Fmi2Initial.calculated
+        else:
+            kw["start"] = v.start
+        self.register_variable(typ(v.name, **kw))
+        self._spec[v.name] = v
+
+    @staticmethod
+    def _describe(v: V):
+        u = f" [{v.unit}]" if v.unit else ""
+        return f"{v.description}{u}"
+
+    def check_values(self, names=None):
+        """Problems of the current values of the named (default: all parameters and inputs) variables."""
+        P = []
+        for name, v in self._spec.items():
+            if names is not None and name not in names:
+                continue
+            if v.causality == "output":
+                continue
+            x = getattr(self, name)
+            if isinstance(x, float) and not math.isfinite(x):
+                P.append(f"{name} must be finite, got {x!r}")
+                continue
+            if not v.rule:
+                continue
+            kind, lim = v.rule
+            if kind == "gt" and not x > lim:
+                P.append(f"{name} must be > {lim} {v.unit}, got {x!r}")
+            elif kind == "ge" and not x >= lim:
+                P.append(f"{name} must be >= {lim} {v.unit}, got {x!r}")
+            elif kind == "int_ge" and not x >= lim:
+                P.append(f"{name} must be an integer >= {lim}, got {x!r}")
+            elif kind == "in" and x not in lim:
+                P.append(f"{name} must be one of {list(lim)}, got {x!r}")
+        return P
+
+    def fail(self, msg):
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+        self._failed = msg
+
+    # ----- FMI life cycle -----
+    def exit_initialization_mode(self):
+        problems = self.check_values()
+        if not problems:
+            try:
+                self.setup()
+            except ValueError as e:
+                problems = [str(e)]
+        if problems:
+            self.fail("invalid parameters: " + "; ".join(problems))
+            raise ValueError("; ".join(problems))
+        self._ready = True
+
+    def do_step(self, current_time, step_size):
+        if not self._ready:
+            self.fail("doStep called before exitInitializationMode succeeded")
+            return False
+        if not (step_size > 0 and math.isfinite(step_size)):
+            self.fail(f"communication step must be a finite number > 0 s, got {step_size!r}")
+            return False
+        inputs = [n for n, v in self._spec.items() if v.causality == "input" or v.variability == "tunable"]
+        problems = self.check_values(inputs)
+        if problems:
+            self.fail(f"at t = {current_time!r} s: " + "; ".join(problems))
+            return False
+        try:
+            self.step(current_time, step_size)
+        except (ValueError, ArithmeticError) as e:
+            self.fail(f"at t = {current_time!r} s: {e}")
+            return False
+        return True
+
+    def setup(self):
+        """Build the model from the parameters (called once at exitInitializationMode)."""
+
+    def step(self, t, h):
+        raise NotImplementedError
+
+    def needs_setup(self) -> bool:
+        """True when the fixed parameters differ from those the model was built with (after a state restore)."""
+        return False
+
+    # ----- state -----
+    def internal_state(self) -> dict:
+        return {}
+
+    def set_internal_state(self, s: dict):
+        pass
+
+    def _get_fmu_state(self):
+        st = {"vars": {n: getattr(self, n) for n in self._spec}, "ready": self._ready,
+              "internal": self.internal_state() if self._ready else None}
+        return st
+
+    def _set_fmu_state(self, state):
+        for n, x in state["vars"].items():
+            setattr(self, n, x)
+        if state["internal"] is not None:
+            if not self._ready or self.needs_setup():
+                self.setup()
+            self.set_internal_state(state["internal"])
+        self._ready = state["ready"]
+
+    @staticmethod
+    def _fmu_state_to_bytes(state) -> bytes:
+        return json.dumps(state, allow_nan=True).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(b: bytes):
+        return json.loads(b.decode("utf-8"))
+
+    # ----- model description -----
+    def to_xml(self, model_options=dict()):
+        root = super().to_xml(model_options)
+        # units
+        used = sorted({v.unit for v in self._spec.values() if v.unit and v.unit != "1" and type(v.start) is float})
+        children = list(root)
+        pos = [i for i, c in enumerate(children) if c.tag == "CoSimulation"][0] + 1
+        ud = Element("UnitDefinitions")
+        for u in used:
+            ue = SubElement(ud, "Unit", name=u)
+            SubElement(ue, "BaseUnit", {k: str(e) for k, e in UNITS[u].items()})
+        root.insert(pos, ud)
+        mv = root.find("ModelVariables")
+        index = {}
+        for i, sv in enumerate(mv.findall("ScalarVariable")):
+            name = sv.get("name")
+            index[name] = i + 1
+            v = self._spec.get(name)
+            if v is not None and type(v.start) is float and v.unit and v.unit != "1":
+                sv.find("Real").set("unit", v.unit)
+        # model structure
+        old = root.find("ModelStructure")
+        root.remove(old)
+        ms = SubElement(root, "ModelStructure")
+        outs = [v for v in self._spec.values() if v.causality == "output"]
+        if outs:
+            o = SubElement(ms, "Outputs")
+            for v in outs:
+                deps = [index[d] for d in v.depends]
+                SubElement(o, "Unknown", self._deps(index[v.name], deps))
+            iu = SubElement(ms, "InitialUnknowns")
+            params = [index[n] for n, p in self._spec.items() if p.causality == "parameter"]
+            for v in outs:
+                # at initialization an output with feedthrough depends on those inputs and on the parameters;
+                # one without feedthrough is a function of the model's rest state only
+                deps = [index[d] for d in v.depends] + (params if v.depends else [])
+                SubElement(iu, "Unknown", self._deps(index[v.name], deps))
+        return root
+
+    @staticmethod
+    def _deps(i, deps):
+        a = {"index": str(i), "dependencies": " ".join(map(str, sorted(deps)))}
+        if deps:
+            a["dependenciesKind"] = " ".join(["dependent"] * len(deps))
+        return a

@@ -1,0 +1,105 @@
+"""Shared by the two plant slaves (DrillingRig, DrillString): the exposed parameters of the ``paper`` set and
+the glue between the FMI life cycle and the physics stepper (setup, retuning of friction parameters during a
+run, full state capture)."""
+from __future__ import annotations
+
+from fmu_build.physics.integrator import Stepper
+from fmu_build.physics.params import PARAMETER_SETS, ParameterError
+from fmu_build.slaves.base import SlaveBase, V
+
+__all__ = ["P", "STRUCT", "FRICTION", "MOTOR", "plant_parameters", "PlantSlave"]
+
+P = PARAMETER_SETS["paper"]
+
+# RigParams names exposed as FMU parameters; friction ones are tunable during a run
+STRUCT = ("J_bit", "J_td", "L_string", "d_string", "rho_string", "k_string", "b_element", "b_td")
+MOTOR = ("L_arm", "R_arm", "k_t", "k_e")
+FRICTION = ("mu_brk", "mu_c", "f_visc", "r_eff", "c_v", "w_th")
+_UNIT = {"J_bit": "kg.m2", "J_td": "kg.m2", "L_string": "m", "d_string": "m", "rho_string": "kg/m3",
+         "k_string": "N.m/rad", "b_element": "N.m.s/rad", "b_td": "N.m.s/rad", "L_arm": "H", "R_arm": "Ohm",
+         "k_t": "N.m/A", "k_e": "V.s/rad", "mu_brk": "1", "mu_c": "1", "f_visc": "N.m.s/rad", "r_eff": "m",
+         "c_v": "s/rad", "w_th": "rad/s"}
+_DESC = {
+    "J_bit": "inertia J1 of the bit (with the J1 motor rotor)", "J_td": "top-drive motor rotor inertia Jm",
+    "L_string": "string length", "d_string": "string diameter", "rho_string": "string density",
+    "k_string": "torsional stiffness of the whole string", "b_element": "damping of each string element",
+    "b_td": "top-drive bearing damping", "L_arm": "armature inductance (both motors)",
+    "R_arm": "armature resistance (both motors)", "k_t": "motor torque constant (both motors)",
+    "k_e": "motor back-EMF constant (both motors)", "mu_brk": "breakaway friction coefficient",
+    "mu_c": "Coulomb friction coefficient", "f_visc": "viscous friction coefficient f of Eq. 7-8",
+    "r_eff": "effective contact radius of the bit", "c_v": "Stribeck decay of Eq. 7",
+    "w_th": "threshold speed of Eq. 8",
+}
+_NONNEG = ("b_element", "b_td", "mu_brk", "mu_c", "f_visc", "c_v")
+
+
+def plant_parameters(names):
+    """FMU parameter variables for the given RigParams names, plus n, friction law and h_max."""
+    out = [V("n", "parameter", P.n, "1", "number of DOF of the chain (J1, string elements, Jm)", rule=("int_ge", 2))]
+    for name in names:
+        out.append(V(name, "parameter", float(getattr(P, name)), _UNIT[name], _DESC[name],
+                     variability="tunable" if name in FRICTION else "fixed",
+                     rule=("ge", 0) if name in _NONNEG else ("gt", 0)))
+    out.append(V("friction", "parameter", "sampaio_weber", "", "bit-rock friction law: 'sampaio_weber' "
+                 "(Eq. 7-8) or 'karnopp'", rule=("in", ("sampaio_weber", "karnopp"))))
+    out.append(V("h_max", "parameter", 1e-3, "s", "largest internal step of the integrator", rule=("gt", 0)))
+    return out
+
+
+class PlantSlave(SlaveBase):
+    """A slave around :class:`Stepper`. Subclasses give ``PARAMS`` (RigParams names), ``rig_params()``,
+    ``stepper_options()``, ``apply_inputs(stepper)`` and ``publish(outputs)``."""
+
+    PARAMS: tuple = ()
+
+    def rig_params(self, **extra):
+        vals = {k: getattr(self, k) for k in self.PARAMS}
+        try:
+            return P.with_(n=int(self.n), N_f=self.N_f, **vals, **extra)
+        except ParameterError as e:
+            raise ValueError(str(e)) from None
+
+    def stepper_options(self):
+        return {}
+
+    def setup(self):
+        self.stepper = Stepper(self.rig_params(), friction=self.friction, h_max=self.h_max,
+                               **self.stepper_options())
+        self._tuned = self._friction_values()
+        self.publish(self.stepper.outputs())
+
+    def _friction_values(self):
+        return tuple(getattr(self, k) for k in FRICTION)
+
+    def needs_setup(self):
+        p, q = self.rig_params(), self.stepper.p
+        fixed = [f for f in p.__dataclass_fields__ if f not in FRICTION + ("N_f",)]
+        return any(getattr(p, k) != getattr(q, k) for k in fixed) or self.friction != self.stepper.law.name \
+            or self.h_max != self.stepper.h_max or self.stepper_options() != self._options_of(self.stepper)
+
+    def _options_of(self, st):
+        return {k: getattr(st.sys, k) for k in self.stepper_options()}
+
+    def step(self, t, h):
+        st = self.stepper
+        tuned = self._friction_values()
+        if tuned != self._tuned:
+            st.retune(**dict(zip(FRICTION, tuned)))
+            self._tuned = tuned
+        self.apply_inputs(st)
+        st.N_f = self.N_f
+        st.step(h)
+        self.publish(st.outputs())
+
+    def internal_state(self):
+        x, u, N_f, tau_r = self.stepper.get_state()
+        return {"x": [float(v) for v in x], "u": [float(v) for v in u], "N_f": N_f, "tau_r": tau_r,
+                "tuned": list(self._tuned)}
+
+    def set_internal_state(self, s):
+        self.stepper.set_state((s["x"], s["u"], s["N_f"], s["tau_r"]))
+        tuned = tuple(s["tuned"])
+        if any(getattr(self.stepper.p, k) != v for k, v in zip(FRICTION, tuned)):
+            self.stepper.retune(**dict(zip(FRICTION, tuned)))
+        self._tuned = tuned
+        self.publish(self.stepper.outputs())
