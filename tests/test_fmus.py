@@ -1,0 +1,259 @@
+"""The built FMUs, through FMPy: validation, model structure, state, errors, several instances, results."""
+import resource
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from cosim.compare import compare
+from cosim.fmi import FmuError, Instance, load_fmu
+from cosim.fmu_docs import variable_table
+from cosim.results import read_csv
+from cosim.scenario import load
+from fmu_build.build import FMU_NAMES
+from fmu_build.physics import metrics
+from fmu_build.physics.controllers import bit_motor_voltage
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    from fmu_build.build import build_all
+    return {p.stem: p for p in build_all(tmp_path_factory.mktemp("fmus"))}
+
+
+def start(inst, **values):
+    inst.call("setupExperiment", inst.fmu.setupExperiment, startTime=0.0)
+    inst.call("enterInitializationMode", inst.fmu.enterInitializationMode)
+    for k, v in values.items():
+        inst.set(k, v)
+    inst.call("exitInitializationMode", inst.fmu.exitInitializationMode)
+    return inst
+
+
+def step(inst, k, h=1e-3):
+    inst.time = k * h
+    inst.call("doStep", inst.fmu.doStep, k * h, h)
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_fmpy_validate_zero_problems(fmus, name):
+    assert validate_fmu(str(fmus[name])) == []
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_fmutool_check(fmus, name):
+    out = subprocess.run([sys.executable, "-m", "fmu_manipulation_toolbox.cli.fmutool", "-input", str(fmus[name]),
+                          "-check"], capture_output=True, text=True)
+    if out.returncode != 0 or "compliant" not in out.stdout + out.stderr:
+        out = subprocess.run(["fmutool", "-input", str(fmus[name]), "-check"], capture_output=True, text=True)
+    text = out.stdout + out.stderr
+    assert "This FMU seems to be compliant with FMI-2.0" in text, text
+    assert "No semantic error" in text, text
+
+
+@pytest.mark.parametrize("name", FMU_NAMES)
+def test_model_description_is_complete(fmus, name):
+    md = read_model_description(str(fmus[name]))
+    cs = md.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate and not cs.needsExecutionTool
+    assert float(md.defaultExperiment.stopTime) == 40.0 and float(md.defaultExperiment.stepSize) == 1e-3
+    for v in md.modelVariables:
+        assert v.description, v.name
+        if v.type == "Real" and v.unit:
+            assert f"[{v.unit}]" in v.description, v.name
+        if v.causality in ("input", "parameter"):
+            assert v.start is not None, v.name
+    outputs = {u.variable.name: [d.name for d in u.dependencies] for u in md.outputs}
+    assert set(outputs) == {v.name for v in md.modelVariables if v.causality == "output"}
+    assert {u.variable.name for u in md.initialUnknowns} == set(outputs)
+    if name in ("DrillingRig", "DrillString", "DCMotor"):
+        assert all(d == [] for d in outputs.values()), "a plant output must not depend on an input directly"
+    if name == "SpeedController":
+        assert outputs == {"y": ["u_s", "u_m"]}
+
+
+def test_requirements_shipped(fmus):
+    import zipfile
+    with zipfile.ZipFile(fmus["DrillingRig"]) as z:
+        req = z.read("resources/requirements.txt").decode()
+        assert "numpy" in req
+        assert "resources/fmu_build/physics/integrator.py" in z.namelist()
+
+
+def test_variable_table_in_docs_is_current(fmus):
+    from pathlib import Path
+    doc = Path(__file__).parents[1] / "docs" / "fmus.md"
+    assert doc.read_text() == variable_table(fmus.values()), "run: drillsim build --docs docs/fmus.md"
+
+
+def _run(inst, k0, k1, drive):
+    out = []
+    for k in range(k0, k1):
+        for n, f in drive.items():
+            inst.set(n, f(k))
+        step(inst, k)
+        out.append([inst.get(n) for n in ("w_bit", "w_td", "tau_fric", "i_td")])
+    return out
+
+
+def test_state_save_restore_and_serialize_bit_identical(fmus):
+    info = load_fmu(fmus["DrillingRig"])
+    drive = {"v_td": lambda k: 12.0 * min(1.0, k / 200)}
+    a = start(Instance(info, "a"))
+    _run(a, 0, 9000, drive)                       # into the first breakaway region
+    s = a.call("get", a.fmu.getFMUstate)
+    ref = _run(a, 9000, 9400, drive)
+    a.call("set", a.fmu.setFMUstate, s)
+    assert _run(a, 9000, 9400, drive) == ref      # restore in the same instance
+    blob = a.call("ser", a.fmu.serializeFMUstate, s)
+    a.call("free", a.fmu.freeFMUstate, s)
+    b = start(Instance(info, "b"))
+    st = b.call("deser", b.fmu.deSerializeFMUstate, blob)
+    b.call("set", b.fmu.setFMUstate, st)
+    assert _run(b, 9000, 9400, drive) == ref      # into a fresh instance
+    a.free()
+    b.free()
+
+
+def test_memory_flat_when_state_saved_every_step(fmus):
+    info = load_fmu(fmus["DrillingRig"])
+    a = start(Instance(info, "mem"), speed_loop=True)
+
+    def rss():
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * resource.getpagesize()
+
+    for k in range(2000):
+        step(a, k)
+        s = a.fmu.getFMUstate()
+        a.fmu.freeFMUstate(s)
+    r0 = rss()
+    for k in range(2000, 22000):
+        step(a, k)
+        s = a.fmu.getFMUstate()
+        a.fmu.freeFMUstate(s)
+    growth = rss() - r0
+    assert growth < 4e6, f"RSS grew by {growth / 1e6:.1f} MB over 20000 state saves"
+    a.free()
+
+
+@pytest.mark.parametrize("name, param, value, words", [
+    ("DrillingRig", "J_bit", -1.0, ["J_bit must be > 0", "-1.0"]),
+    ("DrillingRig", "R_arm", float("nan"), ["R_arm must be finite", "nan"]),
+    ("DrillingRig", "n", 1, ["n must be an integer >= 2", "1"]),
+    ("DrillString", "k_string", 0.0, ["k_string must be > 0", "0.0"]),
+    ("DCMotor", "L_arm", -1e-3, ["L_arm must be > 0", "-0.001"]),
+    ("SpeedController", "y_min", 30.0, ["y_max must be > y_min", "30.0"]),
+    ("BitTorqueController", "mode", "sometimes", ["mode must be one of", "sometimes"]),
+])
+def test_invalid_parameter_fails_initialization_with_message(fmus, name, param, value, words):
+    inst = Instance(load_fmu(fmus[name]), f"bad_{name}")
+    with pytest.raises(FmuError) as e:
+        start(inst, **{param: value})
+    assert e.value.call == "fmi2ExitInitializationMode" and e.value.status in ("error", "fatal")
+    for w in words:
+        assert w in str(e.value), str(e.value)
+    # the host survives: a fresh instance of the same FMU still runs
+    ok = start(Instance(load_fmu(fmus[name]), f"ok_{name}"))
+    step(ok, 0)
+    ok.free()
+
+
+@pytest.mark.parametrize("name, inp", [("DrillingRig", "v_td"), ("DrillString", "tau_bm"), ("DCMotor", "w"),
+                                       ("SpeedController", "u_m"), ("BitTorqueController", "w_bit")])
+def test_nonfinite_input_fails_the_step_with_message(fmus, name, inp):
+    inst = start(Instance(load_fmu(fmus[name]), f"nan_{name}"))
+    step(inst, 0)
+    inst.set(inp, float("nan"))
+    with pytest.raises(FmuError) as e:
+        step(inst, 1)
+    assert e.value.call == "fmi2DoStep" and e.value.status in ("discard", "error")
+    assert f"{inp} must be finite" in str(e.value) and "t = 0.001" in str(e.value)
+    inst.set(inp, 0.0)                 # recoverable: the next step with a good input works
+    step(inst, 1)
+    inst.free()
+
+
+def test_two_dc_motors_independent_and_all_fmus_together(fmus):
+    insts = {n: start(Instance(load_fmu(p), n)) for n, p in fmus.items()}
+    m1 = insts["DCMotor"]
+    m2 = start(Instance(load_fmu(fmus["DCMotor"]), "DCMotor2"))
+    m1.set("v", 3.0)
+    m2.set("v", -1.0)
+    for k in range(50):
+        for i in (*insts.values(), m2):
+            step(i, k)
+    assert m1.get("i") > 0 > m2.get("i")
+    assert m1.get("i") == pytest.approx(3.0 / 0.33 * (1 - np.exp(-0.33 * 0.05 / 1.1e-3)), rel=1e-12)
+    assert m2.get("i") == pytest.approx(-1.0 / 0.33 * (1 - np.exp(-0.33 * 0.05 / 1.1e-3)), rel=1e-12)
+    for i in (*insts.values(), m2):
+        i.free()
+
+
+def _rig_input(sc):
+    if not sc.timed_windows():
+        return None
+    (a, b, lvl), = sc.timed_windows()
+    if sc.params.bm_model == "dc":
+        name, v = "v_bm", bit_motor_voltage(sc.params, lvl)
+    else:
+        name, v = "tau_ext", lvl
+    return np.array([(0.0, 0.0), (a, 0.0), (a, v), (b, v), (b, 0.0), (sc.stop_time, 0.0)],
+                    dtype=[("time", float), (name, float)])
+
+
+@pytest.mark.parametrize("name", ["baseline", "bit_torque_15s", "bit_torque_accelerating", "baseline_ideal"])
+def test_drilling_rig_alone_matches_reference(fmus, name):
+    sc = load(name)
+    start_values = {"speed_loop": True}
+    if sc.params.bm_model != "dc":
+        start_values["bm_model"] = sc.params.bm_model
+    r = simulate_fmu(str(fmus["DrillingRig"]), start_values=start_values, stop_time=sc.stop_time, step_size=sc.step,
+                     output_interval=sc.step, input=_rig_input(sc), output=["w_bit", "w_td", "tau_td", "tau_fric", "i_td"])
+    res = {n: r[n] for n in r.dtype.names}
+    failures = compare(res, read_csv(f"tests/reference/{name}.csv"), windows=sc.windows)
+    assert not failures, "; ".join(map(str, failures))
+
+
+def _component_run(fmus, H, T):
+    """The component system by hand: two DCMotor, DrillString, SpeedController (Gauss-Seidel order)."""
+    s = start(Instance(load_fmu(fmus["DrillString"]), "string"))
+    mt = start(Instance(load_fmu(fmus["DCMotor"]), "td_motor"))
+    mb = start(Instance(load_fmu(fmus["DCMotor"]), "bit_motor"))
+    pi = start(Instance(load_fmu(fmus["SpeedController"]), "pi"))
+    S, MT, MB, PI = s.fmu, mt.fmu, mb.fmu, pi.fmu
+    so, si = [s.vr("w_td"), s.vr("w_bit")], [s.vr("tau_td"), s.vr("tau_bm")]
+    n = int(round(T / H))
+    wb, wt = np.empty(n + 1), np.empty(n + 1)
+    for k in range(n + 1):
+        wt[k], wb[k] = S.getReal(so)
+        if k == n:
+            break
+        PI.setReal([pi.vr("u_m")], [wt[k]])
+        MT.setReal([mt.vr("v"), mt.vr("w")], [PI.getReal([pi.vr("y")])[0], wt[k]])
+        MB.setReal([mb.vr("v"), mb.vr("w")], [0.0, wb[k]])
+        S.setReal(si, [MT.getReal([mt.vr("tau")])[0], MB.getReal([mb.vr("tau")])[0]])
+        for F in (S, MT, MB, PI):
+            F.doStep(k * H, H)
+    for i in (s, mt, mb, pi):
+        i.free()
+    return np.arange(n + 1) * H, wb, wt
+
+
+def test_component_system_converges_to_the_reference(fmus, paper):
+    from fmu_build.physics.reference import reference_simulate
+    tq = np.round(np.arange(0, 10.0 + 1e-9, 1e-3) * 1e3) / 1e3
+    ref, _ = reference_simulate(paper, 10.0, tq)
+    on_ref = metrics.onset_time(tq, ref["w_bit"], 2.0)
+    pre = tq < on_ref - 0.2
+    errs = []
+    for H in (2.5e-4, 1.25e-4):
+        t, wb, wt = _component_run(fmus, H, 10.0)
+        idx = np.round(tq / H).astype(int)
+        errs.append((np.max(np.abs(wt[idx][pre] - ref["w_td"][pre])), abs(metrics.onset_time(t, wb, 2.0) - on_ref)))
+    # first order in the communication step: halving it halves the error
+    assert errs[1][0] < 0.6 * errs[0][0] and errs[1][1] < 0.6 * errs[0][1], errs
+    assert errs[1][1] < 2e-4, errs
