@@ -28,6 +28,12 @@ def _cmd_build(a):
     return 0
 
 
+def _cmd_host_env(a):
+    from .hostenv import shell_exports
+    print(shell_exports())
+    return 0
+
+
 def _cmd_list(a):
     from .scenario import list_scenarios, load
     for n in list_scenarios():
@@ -56,6 +62,8 @@ def main(argv=None):
     p.add_argument("--dest", default="build/fmus", help="output folder (default: build/fmus, git-ignored)")
     p.add_argument("--docs", default=None, help="also write the variable table (markdown) to this file")
     p.set_defaults(fn=_cmd_build)
+    p = sub.add_parser("host-env", help="print the environment a C/C++ host needs to run our pythonfmu FMUs")
+    p.set_defaults(fn=_cmd_host_env)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")

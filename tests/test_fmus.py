@@ -102,7 +102,7 @@ def _run(inst, k0, k1, drive):
 def test_state_save_restore_and_serialize_bit_identical(fmus):
     info = load_fmu(fmus["DrillingRig"])
     drive = {"v_td": lambda k: 12.0 * min(1.0, k / 200)}
-    a = start(Instance(info, "a"))
+    a = start(Instance(info, "a"), speed_loop=False)
     _run(a, 0, 9000, drive)                       # into the first breakaway region
     s = a.call("get", a.fmu.getFMUstate)
     ref = _run(a, 9000, 9400, drive)
@@ -110,7 +110,7 @@ def test_state_save_restore_and_serialize_bit_identical(fmus):
     assert _run(a, 9000, 9400, drive) == ref      # restore in the same instance
     blob = a.call("ser", a.fmu.serializeFMUstate, s)
     a.call("free", a.fmu.freeFMUstate, s)
-    b = start(Instance(info, "b"))
+    b = start(Instance(info, "b"), speed_loop=False)
     st = b.call("deser", b.fmu.deSerializeFMUstate, blob)
     b.call("set", b.fmu.setFMUstate, st)
     assert _run(b, 9000, 9400, drive) == ref      # into a fresh instance

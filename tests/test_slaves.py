@@ -16,6 +16,7 @@ def vr(slave, name):
 
 def test_rig_slave_is_the_physics_stepper(paper):
     s = DrillingRig(instance_name="rig")
+    s.speed_loop = False
     s.exit_initialization_mode()
     st = Stepper(paper, h_max=1e-3)
     for k in range(500):

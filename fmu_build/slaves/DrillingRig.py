@@ -5,8 +5,10 @@ Top-drive DC motor (Eq. 1-2) -> n-DOF lumped string (Eq. 3-6) -> bit inertia J1 
 stepper (exact propagation of the linear part, implicit friction at J1) for any communication step.
 
 Inputs: v_td, v_bm [V], tau_ext [N m], N_f [N], w_ref [rad/s]. Outputs depend on no input directly.
-With ``speed_loop = true`` the top drive's PI speed loop (kp, ki, v_max; clamping anti-windup) runs inside,
-continuous like the drive's own fast loop: v_td is then ignored and w_ref is the set-point.
+With ``speed_loop = true`` (default) the top drive's PI speed loop (kp, ki, v_max; clamping anti-windup) runs
+inside, continuous like a drive's own fast loop: v_td is then ignored and w_ref is the set-point, and the FMU
+alone runs the paper's baseline. With ``speed_loop = false`` an external SpeedController drives v_td; a
+sampled speed loop with the paper's gains needs a communication step <= 1 ms (docs/coupling.md).
 """
 from fmu_build.physics.integrator import U_TAU_EXT, U_V_BM, U_V_TD, U_W_REF
 from fmu_build.slaves.base import V
@@ -37,8 +39,9 @@ class DrillingRig(PlantSlave):
         *plant_parameters(STRUCT + MOTOR + FRICTION),
         V("bm_model", "parameter", P.bm_model, "", "J1 motor: 'dc' (DC motor driven by v_bm) or 'ideal' "
           "(none; use tau_ext)", rule=("in", ("dc", "ideal"))),
-        V("speed_loop", "parameter", False, "", "true: the top-drive PI speed loop runs inside (set-point "
-          "w_ref, v_td ignored); false: v_td drives the top-drive motor"),
+        V("speed_loop", "parameter", True, "", "true: the top-drive PI speed loop runs inside (set-point "
+          "w_ref, v_td ignored), so the FMU alone runs the paper's baseline; false: v_td drives the top-drive "
+          "motor (an external SpeedController)"),
         V("kp", "parameter", float(P.kp), "V.s/rad", "internal speed loop: proportional gain", rule=("ge", 0)),
         V("ki", "parameter", float(P.ki), "V/rad", "internal speed loop: integral gain", rule=("ge", 0)),
         V("v_max", "parameter", float(P.v_max), "V", "internal speed loop: voltage limit", rule=("gt", 0)),
