@@ -34,6 +34,37 @@ def _cmd_host_env(a):
     return 0
 
 
+def _cmd_run(a):
+    from .runner import run_scenario
+    r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
+                              build_dir=a.build_dir, plots=not a.no_plot)
+    rt = summary.get("real_time_factor")
+    print(f"{summary['scenario']}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real time)" if rt else r.message)
+    if "onset" in summary:
+        print(f"  onset {summary['onset']:.3f} s")
+    for k, w in summary.get("windows", {}).items():
+        print(f"  {k:12s} [{w['t0']:g}, {w['t1']:g}] s: severity {w['severity']:.3f}, stick fraction "
+              f"{w['stick_fraction']:.2f}, period {w['period']:.3f} s, stick-slip {w['stick_slip']}")
+    for kind, p in r.outputs.items():
+        for q in (p if isinstance(p, list) else [p]):
+            print(f"  wrote {q}")
+    if not r.success:
+        print(f"drillsim run: {r.message}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_plot(a):
+    from pathlib import Path
+    from .plotting import plot_pair
+    from .results import read_csv
+    d = read_csv(a.result)
+    stem = Path(a.result).with_suffix("")
+    for p in plot_pair(d, a.out or stem, title=Path(a.result).stem):
+        print(f"wrote {p}")
+    return 0
+
+
 def _cmd_list(a):
     from .scenario import list_scenarios, load
     for n in list_scenarios():
@@ -64,6 +95,20 @@ def main(argv=None):
     p.set_defaults(fn=_cmd_build)
     p = sub.add_parser("host-env", help="print the environment a C/C++ host needs to run our pythonfmu FMUs")
     p.set_defaults(fn=_cmd_host_env)
+    p = sub.add_parser("run", help="run a scenario through the co-simulation master")
+    p.add_argument("scenario", help="shipped scenario name or a .toml file")
+    p.add_argument("--layout", choices=("rig", "rig_pi", "components"), default=None,
+                   help="how the rig is cut into FMUs (default: the scenario's, else rig)")
+    p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"), default=None)
+    p.add_argument("--step", type=float, default=None, help="base communication step [s]")
+    p.add_argument("--out", default="out", help="output folder (default: out)")
+    p.add_argument("--build-dir", default="build/fmus", help="where our FMUs are (built if missing)")
+    p.add_argument("--no-plot", action="store_true")
+    p.set_defaults(fn=_cmd_run)
+    p = sub.add_parser("plot", help="replot a result CSV (the paper's figure pairs) without rerunning")
+    p.add_argument("result")
+    p.add_argument("--out", default=None, help="output prefix (default: next to the CSV)")
+    p.set_defaults(fn=_cmd_plot)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")
@@ -82,5 +127,18 @@ def main(argv=None):
         return 2
 
 
+def entry():
+    """Console-script entry point. Once pythonfmu FMUs ran in this process, leave without the interpreter's
+    final teardown: pythonfmu 0.7's library can corrupt the heap there (NTNU-IHB/PythonFMU#228) after all
+    results are written, which would turn a good run into an abort."""
+    rc = main()
+    if "cosim.fmi" in sys.modules:
+        import os
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(rc or 0)
+    sys.exit(rc)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()

@@ -13,14 +13,26 @@ __all__ = ["plot_pair", "on_windows"]
 C_TD, C_BIT = "tab:green", "tab:blue"
 
 
+# where each plotted quantity lives: physics-level results, the rig layouts, the component layout
+ROLES = {
+    "time": ("time",),
+    "w_td": ("w_td", "rig.w_td", "string.w_td"),
+    "w_bit": ("w_bit", "rig.w_bit", "string.w_bit"),
+    "tau_td": ("tau_td", "rig.tau_td", "td_motor.tau"),
+    "tau_bm": ("tau_bm", "rig.tau_bm", "bit_motor.tau", "bit.tau"),
+    "tau_cmd": ("tau_cmd", "bit.tau"),
+}
+
+
 def _col(data, name):
-    for k in (name, f"rig.{name}"):
+    for k in ROLES.get(name, (name,)):
         if k in data:
             return np.asarray(data[k])
     matches = [k for k in data if k.endswith("." + name)]
     if matches:
         return np.asarray(data[matches[0]])
-    raise KeyError(f"result has no column {name!r}; columns: {sorted(data)}")
+    raise KeyError(f"result has no column for {name!r} (looked for {ROLES.get(name, (name,))}); "
+                   f"columns: {sorted(data)}")
 
 
 def on_windows(t, cmd):

@@ -56,3 +56,95 @@ def write_summary(path, summary: dict):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(_clean(summary), indent=2) + "\n")
     return path
+
+
+class CsvWriter:
+    """Streams rows to a CSV in the cross-check layout (quoted names, ``time`` first, 17 digits)."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+
+    def open(self, names):
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.f = open(self.path, "w", newline="\n", buffering=1 << 20)
+        self.f.write(",".join(f'"{n}"' for n in names) + "\n")
+        self.n = 0
+
+    def row(self, values):
+        self.f.write(",".join(map(repr, map(float, values))) + "\n")
+        self.n += 1
+
+    def close(self):
+        self.f.close()
+
+
+class MatWriter:
+    """Streams a MAT v4 file in the Modelica result layout (``Aclass`` = Atrajectory / 1.1 / binTrans, ``name``,
+    ``description``, ``dataInfo``, ``data_1``, ``data_2``) that Dymola, OpenModelica and scipy.io.loadmat read.
+
+    With binTrans, ``data_2`` is stored as (variables x time points), column-major: each time point is one
+    contiguous record, so rows are appended as they come and the column count is patched at the end.
+    """
+
+    def __init__(self, path, descriptions=None):
+        self.path = Path(path)
+        self.descriptions = descriptions or {}
+
+    @staticmethod
+    def _header(f, mopt, mrows, ncols, name):
+        import struct
+        nb = name.encode() + b"\0"
+        f.write(struct.pack("<5i", mopt, mrows, ncols, 0, len(nb)))
+        f.write(nb)
+
+    def _text(self, f, name, strings):
+        import numpy as np
+        width = max(1, max(len(s) for s in strings))
+        a = np.zeros((width, len(strings)), dtype=np.uint8)   # transposed: one string per column
+        for j, s in enumerate(strings):
+            b = s.encode("ascii", "replace")
+            a[:len(b), j] = np.frombuffer(b, dtype=np.uint8)
+            a[len(b):, j] = ord(" ")
+        self._header(f, 51, a.shape[0], a.shape[1], name)
+        f.write(a.T.tobytes())     # column-major of (width x n): each column is one string
+
+    def open(self, names):
+        import numpy as np
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.names = ["time" if n == "time" else n for n in names]
+        f = self.f = open(self.path, "wb")
+        self._text(f, "Aclass", ["Atrajectory", "1.1", "", "binTrans"])
+        self._text(f, "name", self.names)
+        self._text(f, "description", [self.descriptions.get(n, "Time in [s]" if n == "time" else "")
+                                      for n in self.names])
+        info = np.zeros((4, len(self.names)), dtype=np.int32)
+        info[:, 0] = (0, 1, 0, -1)
+        for j in range(1, len(self.names)):
+            info[:, j] = (2, j + 1, 0, -1)
+        self._header(f, 20, 4, len(self.names), "dataInfo")
+        f.write(info.T.astype("<i4").tobytes())
+        self._d1_pos = f.tell()
+        self._header(f, 0, 1, 2, "data_1")
+        f.write(np.zeros(2, dtype="<f8").tobytes())
+        self._d2_pos = f.tell()
+        self._header(f, 0, len(self.names), 0, "data_2")
+        self.n = 0
+        self.t0 = self.t1 = 0.0
+
+    def row(self, values):
+        import numpy as np
+        if self.n == 0:
+            self.t0 = float(values[0])
+        self.t1 = float(values[0])
+        self.f.write(np.asarray(values, dtype="<f8").tobytes())
+        self.n += 1
+
+    def close(self):
+        import struct
+        f = self.f
+        f.seek(self._d1_pos)
+        self._header(f, 0, 1, 2, "data_1")
+        f.write(struct.pack("<2d", self.t0, self.t1))
+        f.seek(self._d2_pos)
+        self._header(f, 0, len(self.names), self.n, "data_2")
+        f.close()

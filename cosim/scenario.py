@@ -40,7 +40,7 @@ __all__ = ["Scenario", "ScenarioError", "load", "list_scenarios", "scenario_path
 SCENARIO_DIR = Path(__file__).with_name("scenarios")
 
 TOP_KEYS = {"name", "title", "paper", "stop_time", "step", "output_interval", "parameter_set", "friction",
-            "parameters", "bit_torque", "windows", "h_max"}
+            "parameters", "bit_torque", "windows", "h_max", "layout", "algorithm", "system"}
 BIT_KEYS = {"none": {"kind"}, "timed": {"kind", "windows", "level"},
             "triggered": {"kind", "t_arm", "hold", "level", "direction", "threshold"}}
 
@@ -67,6 +67,9 @@ class Scenario:
     windows: dict = field(default_factory=dict)
     h_max: float = 1e-3
     source: str = ""
+    layout: str = "rig"           # how the master cuts it into FMUs (cosim.system.LAYOUTS)
+    algorithm: str = "gauss-seidel"
+    system: dict | None = None    # an explicit [system] table (any FMUs); overrides layout
 
     def bit_controller(self):
         """A fresh J1 torque controller object (stateful), or None."""
@@ -176,9 +179,19 @@ def parse(data: dict, source="<scenario>") -> Scenario:
             if not (isinstance(w, list) and len(w) == 2 and all(isinstance(x, (int, float)) for x in w)
                     and w[0] < w[1] and (stop is None or w[1] <= stop + 1e-12)):
                 P.append(f"windows.{k} must be [t0, t1] with t0 < t1 <= stop_time, got {w!r}")
+    layout = data.get("layout", "rig")
+    if layout not in ("rig", "rig_pi", "components"):
+        P.append(f"layout must be one of ['rig', 'rig_pi', 'components'], got {layout!r}")
+    algorithm = data.get("algorithm", "gauss-seidel")
+    if algorithm not in ("jacobi", "gauss-seidel"):
+        P.append(f"algorithm must be 'jacobi' or 'gauss-seidel', got {algorithm!r}")
+    system = data.get("system")
+    if system is not None and not isinstance(system, dict):
+        P.append("[system] must be a table")
     if P:
         raise ScenarioError(source, P)
-    return Scenario(name=name, title=data.get("title", name), stop_time=stop, step=step, output_interval=oi,
+    return Scenario(layout=layout, algorithm=algorithm, system=system,
+                    name=name, title=data.get("title", name), stop_time=stop, step=step, output_interval=oi,
                     params=params, friction=fr, paper=data.get("paper", ""), bit_torque=dict(bit),
                     windows={k: tuple(map(float, w)) for k, w in wins.items()}, h_max=float(h_max),
                     source=str(source))

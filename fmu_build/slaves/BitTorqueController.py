@@ -72,8 +72,11 @@ class BitTorqueController(SlaveBase):
     def out_tau(self):
         if not self._ready:
             return 0.0
-        self._sync()
-        return self.ctrl.peek(self._t, self.w_bit, self.w_td)
+        key = (self._t, self.w_bit, self.w_td, self.level, self.t_on, self.t_off)
+        if key != getattr(self, "_peeked", (None,))[0]:     # one evaluation per communication point
+            self._sync()
+            self._peeked = (key, self.ctrl.peek(self._t, self.w_bit, self.w_td))
+        return self._peeked[1]
 
     def out_v(self):
         tau = self.out_tau()
@@ -86,6 +89,7 @@ class BitTorqueController(SlaveBase):
         self._sync()
         self.ctrl.commit(t, self.w_bit, self.w_td)
         self._t = t + h
+        self._peeked = (None,)
 
     def internal_state(self):
         c = self.ctrl
@@ -93,6 +97,7 @@ class BitTorqueController(SlaveBase):
 
     def set_internal_state(self, s):
         self._t = s["t"]
+        self._peeked = (None,)
         self._build()
         if self.mode == "triggered":
             self.ctrl.t_on, self.ctrl._prev = s["t_on"], s["prev"]

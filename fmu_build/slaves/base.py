@@ -156,7 +156,13 @@ class SlaveBase(Fmi2Slave):
         if problems:
             self.fail("invalid parameters: " + "; ".join(problems))
             raise ValueError("; ".join(problems))
+        self._inputs = [n for n, v in self._spec.items() if v.causality == "input" and type(v.start) is float]
+        self._tunables = [n for n, v in self._spec.items() if v.variability == "tunable"]
+        self._tuned_ok = self._tunable_values()
         self._ready = True
+
+    def _tunable_values(self):
+        return tuple(getattr(self, n) for n in self._tunables)
 
     def do_step(self, current_time, step_size):
         if not self._ready:
@@ -165,11 +171,19 @@ class SlaveBase(Fmi2Slave):
         if not (step_size > 0 and math.isfinite(step_size)):
             self.fail(f"communication step must be a finite number > 0 s, got {step_size!r}")
             return False
-        inputs = [n for n, v in self._spec.items() if v.causality == "input" or v.variability == "tunable"]
-        problems = self.check_values(inputs)
-        if problems:
-            self.fail(f"at t = {current_time!r} s: " + "; ".join(problems))
-            return False
+        for n in self._inputs:                   # fast path: every input finite
+            x = getattr(self, n)
+            if x - x != 0:
+                self.fail(f"at t = {current_time!r} s: " + "; ".join(self.check_values(self._inputs)))
+                return False
+        if self._tunables:
+            tv = self._tunable_values()
+            if tv != self._tuned_ok:             # a tunable parameter changed: check its rule once
+                problems = self.check_values(self._tunables)
+                if problems:
+                    self.fail(f"at t = {current_time!r} s: " + "; ".join(problems))
+                    return False
+                self._tuned_ok = tv
         try:
             self.step(current_time, step_size)
         except (ValueError, ArithmeticError) as e:

@@ -1,0 +1,331 @@
+"""The co-simulation master on ``fmpy.fmi2.FMU2Slave``: fixed base step with per-instance multiples, Jacobi or
+Gauss-Seidel, proper initialization, time events, streamed results.
+
+Time is ``start + k * h`` from an integer counter k. Multi-rate phase convention: an instance with step
+multiple m steps at k = 0, m, 2m, ... over [t, t + m h]; its inputs are sampled at the start of its step and
+its outputs change only at the end (faster instances see them held).
+
+Order: the instance graph has an edge u -> v when an output of u is connected to an input of v that v's
+model structure declares as a direct dependency of one of its outputs. Its topological order is the order in
+which outputs are refreshed at a communication point (and the Gauss-Seidel stepping order); a cycle in it is
+an algebraic loop and is reported with its variables. Instances without feedthrough come first.
+
+Each communication point: set every input of an instance in one ``fmi2SetReal`` call and read every output it
+owns in one ``fmi2GetReal`` call, through preallocated ctypes arrays (no per-step allocation).
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import sys
+import time as _time
+from dataclasses import dataclass, field
+
+from fmpy.fmi1 import FMICallException
+
+from .fmi import STATUS, FmuError, Instance
+from .system import System, SystemError_
+
+__all__ = ["run", "RunResult", "order_instances"]
+
+
+@dataclass
+class RunResult:
+    success: bool
+    message: str
+    t_end: float               # last communication point reached [s]
+    steps: int
+    wall_s: float
+    error: FmuError | None = None
+    outputs: dict = field(default_factory=dict)   # file kind -> path
+
+
+def order_instances(system: System):
+    """Topological order of the instances by feedthrough connections; SystemError_ on an algebraic loop."""
+    infos = system._infos
+    feeds = {}
+    for n, info in infos.items():
+        s = set()
+        for u in info.md.outputs:
+            s.update(d.name for d in u.dependencies)
+        feeds[n] = s
+    edges = {n: set() for n in system.instances}
+    why = {}
+    for c in system.connections:
+        a, av = c.src.split(".", 1)
+        b, bv = c.dst.split(".", 1)
+        if bv in feeds[b]:
+            edges[a].add(b)
+            why.setdefault((a, b), []).append(f"{c.src} -> {c.dst}")
+    order, state = [], {}
+
+    def visit(n, stack):
+        if state.get(n) == 2:
+            return
+        if state.get(n) == 1:
+            cyc = stack[stack.index(n):] + [n]
+            vars_ = [v for x, y in zip(cyc, cyc[1:]) for v in why[(x, y)]]
+            raise SystemError_([f"algebraic loop through instances {' -> '.join(cyc)}: connections {vars_} "
+                                "each feed an output directly (declared output dependencies)"])
+        state[n] = 1
+        for m in sorted(edges[n]):
+            visit(m, stack + [m])
+        state[n] = 2
+        order.append(n)
+
+    # instances without incoming feedthrough edges first, in declaration order
+    for n in system.instances:
+        visit(n, [n])
+    order.reverse()
+    return order
+
+
+class _Slot:
+    """One instance in the loop: its FMU, what it reads and writes, preallocated arrays."""
+
+    def __init__(self, inst: Instance, m: int):
+        self.inst, self.m = inst, m
+        self.fmu = inst.fmu
+        self.in_vr, self.in_src, self.in_fac, self.in_off, self.in_sig = [], [], [], [], []
+        self.out_vr, self.out_slot = [], []
+        self.bool_vr, self.bool_slot = [], []
+
+    def freeze(self):
+        # the raw ctypes functions (FMPy's wrappers add ~3 us a call); statuses are checked by the caller
+        dll = self.fmu.dll
+        self.c_set, self.c_get, self.c_getb, self.c_step = (dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2GetBoolean,
+                                                          dll.fmi2DoStep)
+        self.comp = self.fmu.component
+        n = len(self.in_vr)
+        self.c_in_vr = (ctypes.c_uint * n)(*self.in_vr)
+        self.c_in_val = (ctypes.c_double * n)()
+        self.n_in = n
+        k = len(self.out_vr)
+        self.c_out_vr = (ctypes.c_uint * k)(*self.out_vr)
+        self.c_out_val = (ctypes.c_double * k)()
+        self.n_out = k
+        b = len(self.bool_vr)
+        self.c_b_vr = (ctypes.c_uint * b)(*self.bool_vr)
+        self.c_b_val = (ctypes.c_int * b)()
+        self.n_b = b
+        self.plain = all(f == 1.0 and o == 0.0 for f, o in zip(self.in_fac, self.in_off)) and \
+            all(s is None for s in self.in_sig)
+
+
+def run(system: System, writers=(), progress=None, log=None) -> RunResult:
+    """Run ``system``; each writer gets ``open(names)``, ``row(values)`` per recorded point, ``close()``.
+
+    On an FMU failure or Ctrl-C the run stops at the last good communication point, the writers are
+    closed (so the files hold everything up to then) and the result says which instance failed, when, why.
+    """
+    system.validate()
+    order = order_instances(system)
+    h, t0 = system.step, system.start_time
+    n_steps = int(round((system.stop_time - t0) / h))
+    every = int(round(system.output_interval / h))
+    insts, slots = {}, {}
+    values = []                                  # the value store: one float per (instance, output) slot
+    index = {}                                   # "inst.var" -> slot in values
+    t_wall0 = _time.perf_counter()
+    res = RunResult(False, "", t0, 0, 0.0)
+    k = 0
+    opened = []
+    cur = [None]                                 # the slot being called (to name it when a call fails)
+    try:
+        for n in order:
+            spec = system.instances[n]
+            inst = Instance(system._infos[n], n)
+            insts[n] = inst
+            inst.time = t0
+            inst.call("fmi2SetupExperiment", inst.fmu.setupExperiment, startTime=t0, stopTime=system.stop_time)
+            inst.call("fmi2EnterInitializationMode", inst.fmu.enterInitializationMode)
+            for var, val in spec.parameters.items():
+                inst.set(var, val)
+        # value store for every output that is connected or recorded
+        rec = system.record or [f"{n}.{v.name}" for n in order for v in system._infos[n].md.modelVariables
+                                if v.causality == "output"]
+        needed = {c.src for c in system.connections} | set(rec)
+        for n in order:
+            sl = _Slot(insts[n], system.instances[n].step_multiple)
+            for v in system._infos[n].md.modelVariables:
+                key = f"{n}.{v.name}"
+                if key in needed and v.causality == "output":
+                    index[key] = len(values)
+                    values.append(0.0)
+                    if v.type == "Real":
+                        sl.out_vr.append(v.valueReference)
+                        sl.out_slot.append(index[key])
+                    else:
+                        sl.bool_vr.append(v.valueReference)
+                        sl.bool_slot.append(index[key])
+            slots[n] = sl
+        for c in system.connections:
+            b, bv = c.dst.split(".", 1)
+            sl = slots[b]
+            sl.in_vr.append(system._infos[b].var(bv).valueReference)
+            sl.in_src.append(index[c.src])
+            sl.in_fac.append(c.factor)
+            sl.in_off.append(c.offset)
+            sl.in_sig.append(None)
+        constants = [s for s in system.signals if s.kind == "constant"]
+        for s in system.signals:
+            if s.kind == "constant":
+                continue
+            b, bv = s.dst.split(".", 1)
+            sl = slots[b]
+            sl.in_vr.append(system._infos[b].var(bv).valueReference)
+            sl.in_src.append(None)
+            sl.in_fac.append(1.0)
+            sl.in_off.append(0.0)
+            sl.in_sig.append(s)
+        for sl in slots.values():
+            sl.freeze()
+        events = sorted(system.events, key=lambda e: e.time)
+        ev_steps = [(int(round((e.time - t0) / h)), e) for e in events]
+        ei = 0
+        rec_cols = []
+        for r in rec:
+            if r in index:
+                rec_cols.append(("v", index[r]))
+            else:
+                rec_cols.append(("get", r))
+        seq = [slots[n] for n in order]
+
+        def set_inputs(sl, t):
+            if not sl.n_in:
+                return
+            cur[0] = sl
+            vals = sl.c_in_val
+            if sl.plain:
+                src = sl.in_src
+                for j in range(sl.n_in):
+                    vals[j] = values[src[j]]
+            else:
+                for j in range(sl.n_in):
+                    s = sl.in_sig[j]
+                    x = s.value(t) if s is not None else values[sl.in_src[j]]
+                    vals[j] = sl.in_fac[j] * x + sl.in_off[j]
+            st = sl.c_set(sl.comp, sl.c_in_vr, sl.n_in, vals)
+            if st > 1:
+                raise FMICallException("fmi2SetReal", st)
+
+        def get_outputs(sl):
+            cur[0] = sl
+            if sl.n_out:
+                st = sl.c_get(sl.comp, sl.c_out_vr, sl.n_out, sl.c_out_val)
+                if st > 1:
+                    raise FMICallException("fmi2GetReal", st)
+                ov = sl.c_out_val
+                for j, s in enumerate(sl.out_slot):
+                    values[s] = ov[j]
+            if sl.n_b:
+                st = sl.c_getb(sl.comp, sl.c_b_vr, sl.n_b, sl.c_b_val)
+                if st > 1:
+                    raise FMICallException("fmi2GetBoolean", st)
+                for j, s in enumerate(sl.bool_slot):
+                    values[s] = float(sl.c_b_val[j])
+
+        def apply_events(kk):
+            nonlocal ei
+            while ei < len(ev_steps) and ev_steps[ei][0] <= kk:
+                e = ev_steps[ei][1]
+                n, var = e.dst.split(".", 1)
+                insts[n].set(var, e.value)
+                ei += 1
+
+        # initialization: inputs (events at t0 included) set in initialization mode, in topological order
+        for s in constants:
+            n, var = s.dst.split(".", 1)
+            insts[n].set(var, s.args["value"])
+        apply_events(0)
+        for sl in seq:
+            sl.inst.time = t0
+            set_inputs(sl, t0)
+        for sl in seq:
+            sl.inst.call("fmi2ExitInitializationMode", sl.fmu.exitInitializationMode)
+        # propagate outputs through the connections before the first step
+        for sl in seq:
+            set_inputs(sl, t0)
+            get_outputs(sl)
+
+        names = ["time"] + rec
+        for w in writers:
+            w.open(names)
+            opened.append(w)
+
+        def record(t):
+            row = [t]
+            for kind, x in rec_cols:
+                row.append(values[x] if kind == "v" else insts[x.split(".", 1)[0]].get(x.split(".", 1)[1]))
+            for w in writers:
+                w.row(row)
+
+        record(t0)
+        gs = system.algorithm == "gauss-seidel"
+        t_prog = t_wall0
+        for k in range(n_steps):
+            t = t0 + k * h
+            if ev_steps and ei < len(ev_steps):
+                apply_events(k)
+            if gs:
+                for sl in seq:
+                    if k % sl.m == 0:
+                        sl.inst.time = t
+                        set_inputs(sl, t)
+                        cur[0] = sl
+                        st = sl.c_step(sl.comp, t, sl.m * h, 1)
+                        if st > 1:
+                            raise FMICallException("fmi2DoStep", st)
+                        get_outputs(sl)
+            else:
+                due = [sl for sl in seq if k % sl.m == 0]
+                for sl in due:
+                    set_inputs(sl, t)
+                for sl in due:
+                    sl.inst.time = t
+                    cur[0] = sl
+                    st = sl.c_step(sl.comp, t, sl.m * h, 1)
+                    if st > 1:
+                        raise FMICallException("fmi2DoStep", st)
+                for sl in due:
+                    get_outputs(sl)
+                # refresh feedthrough outputs with the new inputs, in topological order
+                t1 = t0 + (k + 1) * h
+                for sl in seq:
+                    if sl.n_in and (k + 1) % sl.m == 0:
+                        set_inputs(sl, t1)
+                        get_outputs(sl)
+            res.t_end = t0 + (k + 1) * h
+            res.steps = k + 1
+            if (k + 1) % every == 0:
+                record(res.t_end)
+            if progress is not None and (k & 255) == 0:
+                now = _time.perf_counter()
+                if now - t_prog > 0.2:
+                    progress(res.t_end, system.stop_time, now - t_wall0)
+                    t_prog = now
+        res.success = True
+        res.message = f"reached t = {res.t_end:g} s in {res.steps} steps"
+    except FmuError as e:
+        res.error = e
+        res.message = str(e)
+    except FMICallException as e:
+        # raised by FMPy's wrapper of a call in the loop: cur[0] is the instance that was called
+        inst = cur[0].inst
+        res.error = FmuError(inst.name, e.function, inst.time, STATUS[e.status] if 0 <= e.status < 6 else e.status,
+                             inst.log)
+        res.message = str(res.error)
+    except KeyboardInterrupt:
+        res.message = f"interrupted by the user at t = {res.t_end:g} s; results up to then are written"
+    finally:
+        for w in opened:
+            w.close()
+        for inst in insts.values():
+            if res.success:
+                try:
+                    inst.fmu.terminate()
+                except Exception:
+                    pass
+            inst.free()
+        res.wall_s = _time.perf_counter() - t_wall0
+    return res

@@ -1,0 +1,123 @@
+"""``drillsim run``: scenario file -> system -> master -> result files (CSV, MAT, JSON summary) -> plots.
+
+Data flows one way: the master writes files; the summary and the plots read them.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from fmu_build.build import DEFAULT_DIR, FMU_NAMES
+from fmu_build.physics import metrics
+
+from . import results as res
+from .master import run
+from .scenario import Scenario, load
+from .system import from_scenario, parse_system
+
+__all__ = ["run_scenario", "system_for", "summarize", "ensure_fmus"]
+
+
+def ensure_fmus(build_dir=DEFAULT_DIR, log=print):
+    """Build our FMUs into ``build_dir`` when any is missing or older than the sources."""
+    from fmu_build.build import HERE, build_all
+    build_dir = Path(build_dir)
+    newest = max(p.stat().st_mtime for p in HERE.rglob("*.py"))
+    missing = [n for n in FMU_NAMES if not (build_dir / f"{n}.fmu").exists()
+               or (build_dir / f"{n}.fmu").stat().st_mtime < newest]
+    if missing:
+        log(f"building FMUs {missing} into {build_dir}")
+        build_all(build_dir, names=missing)
+
+
+def system_for(sc: Scenario, layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR):
+    if sc.system is not None:
+        s = parse_system(sc.system, sc.stop_time, step or sc.step, sc.output_interval, build_dir,
+                         base=Path(sc.source).parent)
+        if algorithm:
+            s.algorithm = algorithm
+        return s
+    s = from_scenario(sc, layout or sc.layout, algorithm or sc.algorithm, step, build_dir)
+    if step and not math.isclose(round(s.output_interval / step) * step, s.output_interval, rel_tol=1e-9):
+        s.output_interval = max(1, math.ceil(s.output_interval / step - 1e-9)) * step   # record every step or so
+    return s
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown once a run is longer than ~2 s."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream, self.shown = stream, False
+
+    def __call__(self, t, t_end, wall):
+        frac = t / t_end if t_end else 1.0
+        eta = wall / max(frac, 1e-9) * (1 - frac)
+        if not self.shown and (wall < 0.5 or wall + eta < 2.0):
+            return
+        self.shown = True
+        n = int(30 * frac)
+        self.stream.write(f"\r  [{'#' * n}{'.' * (30 - n)}] t = {t:8.3f} / {t_end:g} s  {t / max(wall, 1e-9):6.1f}x "
+                          f"real time  ETA {eta:5.1f} s")
+        self.stream.flush()
+
+    def done(self):
+        if self.shown:
+            self.stream.write("\n")
+
+
+def summarize(csv_path, sc: Scenario, result, system):
+    """Stick-slip metrics per scenario window from the result file (read back: the master holds no history)."""
+    d = res.read_csv(csv_path)
+    t = d["time"]
+    wb_key = next((k for k in d if k.endswith(".w_bit")), None)
+    out = {"scenario": sc.name, "success": result.success, "message": result.message, "t_end": result.t_end,
+           "steps": result.steps, "wall_s": round(result.wall_s, 3),
+           "real_time_factor": (result.t_end - system.start_time) / result.wall_s if result.wall_s else None,
+           "algorithm": system.algorithm, "step": system.step,
+           "instances": {n: {"fmu": str(i.fmu), "step_multiple": i.step_multiple} for n, i in system.instances.items()},
+           "failed_instance": result.error.instance if result.error else None,
+           "failed_at": result.error.time if result.error else None,
+           "log": [m for _, _, m in result.error.log][-10:] if result.error else []}
+    if wb_key is not None and t.size > 2:
+        w_ref = sc.params.w_ref
+        wb = d[wb_key]
+        out["onset"] = metrics.onset_time(t, wb, w_ref)
+        out["windows"] = {k: metrics.window_metrics(t, wb, w_ref, a, b) for k, (a, b) in sc.windows.items()
+                          if b <= t[-1] + 1e-9}
+    return out
+
+
+def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR,
+                 plots=True, log=print, progress=True):
+    """Run a scenario through the master; write <out>/<name>.csv, .mat, _summary.json and the PNG pair."""
+    sc = load(name_or_path)
+    if sc.system is None:
+        ensure_fmus(build_dir, log)
+    system = system_for(sc, layout, algorithm, step, build_dir)
+    out = Path(out)
+    stem = out / sc.name
+    csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")
+    bar = _Progress() if progress else None
+    r = run(system, writers=[res.CsvWriter(csv_path), res.MatWriter(mat_path)], progress=bar)
+    if bar:
+        bar.done()
+    r.outputs = {"csv": csv_path, "mat": mat_path}
+    summary = summarize(csv_path, sc, r, system)
+    r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
+    if plots:
+        from .plotting import plot_pair
+        d = res.read_csv(csv_path)
+        r.outputs["plots"] = plot_pair(d, stem, title=f"{sc.name} ({system.algorithm}, h = {system.step:g} s): "
+                                                      f"{sc.title}", windows=_windows(d, system))
+    return r, summary
+
+
+def _windows(d, system):
+    key = next((k for k in ("bit.active", "bit.tau") if k in d), None)
+    if key is None:
+        return [(a, b) for a, b in system.bit_windows]
+    from .plotting import on_windows
+    return on_windows(d["time"], d[key])
