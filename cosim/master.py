@@ -110,6 +110,10 @@ class _Slot:
         self.n_b = b
         self.plain = all(f == 1.0 and o == 0.0 for f, o in zip(self.in_fac, self.in_off)) and \
             all(s is None for s in self.in_sig)
+        if self.plain and n:
+            import operator
+            g = operator.itemgetter(*self.in_src)
+            self.pick = (lambda v: (g(v),)) if n == 1 else g
 
 
 def run(system: System, writers=(), progress=None, log=None) -> RunResult:
@@ -147,17 +151,20 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
         needed = {c.src for c in system.connections} | set(rec)
         for n in order:
             sl = _Slot(insts[n], system.instances[n].step_multiple)
-            for v in system._infos[n].md.modelVariables:
+            outs = [v for v in system._infos[n].md.modelVariables
+                    if f"{n}.{v.name}" in needed and v.causality == "output"]
+            sl.out_start = len(values)          # this instance's Real outputs are values[out_start:out_end]
+            for v in sorted(outs, key=lambda v: v.type != "Real"):
                 key = f"{n}.{v.name}"
-                if key in needed and v.causality == "output":
-                    index[key] = len(values)
-                    values.append(0.0)
-                    if v.type == "Real":
-                        sl.out_vr.append(v.valueReference)
-                        sl.out_slot.append(index[key])
-                    else:
-                        sl.bool_vr.append(v.valueReference)
-                        sl.bool_slot.append(index[key])
+                index[key] = len(values)
+                values.append(0.0)
+                if v.type == "Real":
+                    sl.out_vr.append(v.valueReference)
+                    sl.out_slot.append(index[key])
+                else:
+                    sl.bool_vr.append(v.valueReference)
+                    sl.bool_slot.append(index[key])
+            sl.out_end = sl.out_start + len(sl.out_vr)
             slots[n] = sl
         for c in system.connections:
             b, bv = c.dst.split(".", 1)
@@ -197,9 +204,7 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
             cur[0] = sl
             vals = sl.c_in_val
             if sl.plain:
-                src = sl.in_src
-                for j in range(sl.n_in):
-                    vals[j] = values[src[j]]
+                vals[:] = sl.pick(values)
             else:
                 for j in range(sl.n_in):
                     s = sl.in_sig[j]
@@ -215,9 +220,7 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
                 st = sl.c_get(sl.comp, sl.c_out_vr, sl.n_out, sl.c_out_val)
                 if st > 1:
                     raise FMICallException("fmi2GetReal", st)
-                ov = sl.c_out_val
-                for j, s in enumerate(sl.out_slot):
-                    values[s] = ov[j]
+                values[sl.out_start:sl.out_end] = sl.c_out_val[:]
             if sl.n_b:
                 st = sl.c_getb(sl.comp, sl.c_b_vr, sl.n_b, sl.c_b_val)
                 if st > 1:

@@ -181,12 +181,15 @@ class Stepper:
         self.u = np.array(u, dtype=float)
 
     def _disc(self, h, mode):
+        """(Phi, Gamma, gamma_f, gamma_r, gamma_f - gamma_r, g_f, g_r) for (h, mode), cached."""
         key = (h, mode)
         d = self._cache.get(key)
         if d is None:
             if len(self._cache) > 64:
                 self._cache.clear()
-            d = self._cache[key] = self.sys.discretize(h, mode)
+            Phi, Gam, gf, gr = self.sys.discretize(h, mode)
+            iw = self.sys.iw_bit
+            d = self._cache[key] = (Phi, Gam, gf, gr, gf - gr, float(gf[iw]), float(gr[iw]))
         return d
 
     def step(self, H):
@@ -202,32 +205,44 @@ class Stepper:
         wth = p.w_th
         u = self.u
         x = self.x
+        trap = self.trapezoid
+        solve = law.solve
+        tr = self.tau_r
+        gu = {}                                  # Gamma u per PI mode: u is constant over the step
+        if sys.with_pi:
+            kp, ki_, vmax, w_ref = p.kp, p.ki, p.v_max, float(u[U_W_REF])
+            itd, ipi = sys.iw_td, sys.ix_pi
         for _ in range(m):
-            mode = sys.pi_mode(x, u[U_W_REF]) if sys.with_pi else 0
-            Phi, Gam, gf, gr = self._disc(h, mode)
-            if mode:
-                uu = u.copy()
-                uu[U_V_TD] = mode * p.v_max
-                xp = Phi @ x + Gam @ uu
-            else:
-                xp = Phi @ x + Gam @ u
-            tr0 = self.tau_r
-            w0 = x[iw]
-            done = False
-            if self.trapezoid and abs(w0) > wth:
+            mode = 0
+            if sys.with_pi:
+                v = kp * (w_ref - x[itd]) + x[ipi]
+                mode = 1 if v > vmax else (-1 if v < -vmax else 0)
+            Phi, Gam, gf, gr, gfr, gfw, grw = self._disc(h, mode)
+            g = gu.get(mode)
+            if g is None:
+                uu = u
+                if mode:
+                    uu = u.copy()
+                    uu[U_V_TD] = mode * p.v_max
+                g = gu[mode] = Gam @ uu
+            xp = Phi @ x
+            xp += g
+            w0 = float(x[iw])
+            a = float(xp[iw])
+            if trap and (w0 > wth or w0 < -wth):
                 # slip at the start: first-order hold of the friction torque (trapezoidal, 2nd order), kept
                 # only if the bit is still slipping the same way at the end of the step
-                g1 = gr[iw]
-                w1, tr = law.solve(xp[iw] - (gf[iw] - g1) * tr0, g1, tau_brk, tau_c)
-                if abs(w1) > wth and (w1 > 0) == (w0 > 0):
-                    x = xp - (gf - gr) * tr0 - gr * tr
-                    done = True
-            if not done:
-                # stick or a stick/slip transition in the step: backward Euler (L-stable on Eq. 8's branch)
-                _, tr = law.solve(xp[iw], gf[iw], tau_brk, tau_c)
-                x = xp - gf * tr
-            self.tau_r = tr
+                w1, tr1 = solve(a - (gfw - grw) * tr, grw, tau_brk, tau_c)
+                if (w1 > wth and w0 > 0) or (w1 < -wth and w0 < 0):
+                    xp -= gfr * tr + gr * tr1
+                    x, tr = xp, tr1
+                    continue
+            # stick or a stick/slip transition in the step: backward Euler (L-stable on Eq. 8's branch)
+            _, tr = solve(a, gfw, tau_brk, tau_c)
+            xp -= gf * tr
+            x = xp
         self.x = x
+        self.tau_r = tr
 
     # ----- outputs -----
     def outputs(self):

@@ -156,13 +156,20 @@ class SlaveBase(Fmi2Slave):
         if problems:
             self.fail("invalid parameters: " + "; ".join(problems))
             raise ValueError("; ".join(problems))
-        self._inputs = [n for n, v in self._spec.items() if v.causality == "input" and type(v.start) is float]
-        self._tunables = [n for n, v in self._spec.items() if v.variability == "tunable"]
-        self._tuned_ok = self._tunable_values()
+        self._prepare_checks()
         self._ready = True
 
-    def _tunable_values(self):
-        return tuple(getattr(self, n) for n in self._tunables)
+    def _prepare_checks(self):
+        self._inputs = [n for n, v in self._spec.items() if v.causality == "input" and type(v.start) is float]
+        self._tunables = [n for n, v in self._spec.items() if v.variability == "tunable"]
+        self._tunable_vrs = {v.value_reference for v in self.vars.values() if v.name in self._tunables}
+        self.tunable_changed = False
+
+    def set_real(self, vrs, values):
+        super().set_real(vrs, values)
+        if self._ready and not self.tunable_changed and self._tunable_vrs.intersection(vrs):
+            self.tunable_changed = True          # checked (and applied) at the next step
+
 
     def do_step(self, current_time, step_size):
         if not self._ready:
@@ -176,19 +183,17 @@ class SlaveBase(Fmi2Slave):
             if x - x != 0:
                 self.fail(f"at t = {current_time!r} s: " + "; ".join(self.check_values(self._inputs)))
                 return False
-        if self._tunables:
-            tv = self._tunable_values()
-            if tv != self._tuned_ok:             # a tunable parameter changed: check its rule once
-                problems = self.check_values(self._tunables)
-                if problems:
-                    self.fail(f"at t = {current_time!r} s: " + "; ".join(problems))
-                    return False
-                self._tuned_ok = tv
+        if self.tunable_changed:                 # a tunable parameter was set: check its rule once
+            problems = self.check_values(self._tunables)
+            if problems:
+                self.fail(f"at t = {current_time!r} s: " + "; ".join(problems))
+                return False
         try:
             self.step(current_time, step_size)
         except (ValueError, ArithmeticError) as e:
             self.fail(f"at t = {current_time!r} s: {e}")
             return False
+        self.tunable_changed = False
         return True
 
     def setup(self):
@@ -221,6 +226,9 @@ class SlaveBase(Fmi2Slave):
                 self.setup()
             self.set_internal_state(state["internal"])
         self._ready = state["ready"]
+        if self._ready:
+            self._prepare_checks()
+            self.tunable_changed = True      # re-check and re-apply the restored tunable values
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:

@@ -82,10 +82,11 @@ class PlantSlave(SlaveBase):
 
     def step(self, t, h):
         st = self.stepper
-        tuned = self._friction_values()
-        if tuned != self._tuned:
-            st.retune(**dict(zip(FRICTION, tuned)))
-            self._tuned = tuned
+        if self.tunable_changed:
+            tuned = self._friction_values()
+            if tuned != self._tuned:
+                st.retune(**dict(zip(FRICTION, tuned)))
+                self._tuned = tuned
         self.apply_inputs(st)
         st.N_f = self.N_f
         st.step(h)
