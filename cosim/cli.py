@@ -36,8 +36,14 @@ def _cmd_host_env(a):
 
 def _cmd_run(a):
     from .runner import run_scenario
+    mult = {}
+    for spec in a.multiple or []:
+        name, _, m = spec.partition("=")
+        if not m.isdigit():
+            raise ValueError(f"--multiple must be INSTANCE=M with M a whole number >= 1, got {spec!r}")
+        mult[name] = int(m)
     r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
-                              build_dir=a.build_dir, plots=not a.no_plot)
+                              build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult)
     rt = summary.get("real_time_factor")
     print(f"{summary['scenario']}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real time)" if rt else r.message)
     if "onset" in summary:
@@ -65,10 +71,25 @@ def _cmd_plot(a):
     return 0
 
 
+def _cmd_validate(a):
+    from .validate import validate_all
+    rep = validate_all(a.out, a.build_dir, a.scenarios or None, a.layout)
+    bad = {k: v for k, v in rep.items() if v}
+    print(f"{len(rep) - len(bad)}/{len(rep)} scenarios match their reference traces")
+    return 1 if bad else 0
+
+
 def _cmd_list(a):
+    from pathlib import Path
+    from fmu_build.build import FMU_NAMES, DEFAULT_DIR
     from .scenario import list_scenarios, load
+    print("scenarios:")
     for n in list_scenarios():
-        print(f"{n:28s} {load(n).title}")
+        print(f"  {n:28s} {load(n).title}")
+    print(f"FMUs (drillsim build -> {DEFAULT_DIR}):")
+    for n in FMU_NAMES:
+        p = Path(DEFAULT_DIR) / f"{n}.fmu"
+        print(f"  {n:28s} {'built' if p.exists() else 'not built'}")
     return 0
 
 
@@ -103,12 +124,21 @@ def main(argv=None):
     p.add_argument("--step", type=float, default=None, help="base communication step [s]")
     p.add_argument("--out", default="out", help="output folder (default: out)")
     p.add_argument("--build-dir", default="build/fmus", help="where our FMUs are (built if missing)")
+    p.add_argument("--multiple", action="append", metavar="INSTANCE=M",
+                   help="step INSTANCE every M base steps (repeatable)")
     p.add_argument("--no-plot", action="store_true")
     p.set_defaults(fn=_cmd_run)
     p = sub.add_parser("plot", help="replot a result CSV (the paper's figure pairs) without rerunning")
     p.add_argument("result")
     p.add_argument("--out", default=None, help="output prefix (default: next to the CSV)")
     p.set_defaults(fn=_cmd_plot)
+    p = sub.add_parser("validate", help="build the FMUs, run every scenario with a reference trace through the "
+                                        "master and compare (exit code 1 on any failure)")
+    p.add_argument("scenarios", nargs="*")
+    p.add_argument("--out", default="out/validate")
+    p.add_argument("--build-dir", default="build/fmus")
+    p.add_argument("--layout", default="rig", choices=("rig", "rig_pi", "components"))
+    p.set_defaults(fn=_cmd_validate)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")

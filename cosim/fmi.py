@@ -75,6 +75,35 @@ def load_fmu(path) -> FmuInfo:
     return info
 
 
+# One logger for the process: FMPy's native proxy (which formats printf arguments) keeps a single Python
+# callback, so messages are dispatched here by instance name.
+_LOGGERS: dict = {}
+_CB = []
+
+
+def _dispatch(env, instance, status, category, message):
+    name = (instance or b"").decode("utf-8", "replace")
+    rec = (status, (category or b"").decode("utf-8", "replace"), (message or b"").decode("utf-8", "replace"))
+    inst = _LOGGERS.get(name)
+    if inst is not None:
+        inst._on_log(*rec)
+
+
+def _callbacks():
+    if not _CB:
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(_dispatch)
+        cb.allocateMemory = defaultCallbacks.allocateMemory
+        cb.freeMemory = defaultCallbacks.freeMemory
+        try:
+            from fmpy.logging import addLoggerProxy
+            addLoggerProxy(ctypes.byref(cb))
+        except Exception:   # without the proxy messages still arrive, unformatted
+            pass
+        _CB.append(cb)
+    return _CB[0]
+
+
 @atexit.register
 def _cleanup():
     for d in _TMP:
@@ -87,26 +116,17 @@ class Instance:
     def __init__(self, info: FmuInfo, name: str):
         self.info, self.name = info, name
         self.log = []
-        self._cb = fmi2CallbackFunctions()
-        self._cb.logger = fmi2CallbackLoggerTYPE(self._on_log)
-        self._cb.allocateMemory = defaultCallbacks.allocateMemory
-        self._cb.freeMemory = defaultCallbacks.freeMemory
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(ctypes.byref(self._cb))
-        except Exception:   # the proxy only formats printf arguments; messages still arrive without it
-            pass
+        _LOGGERS[name] = self
         md = info.md
         self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=info.unzip_dir,
                              modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         if info.is_pythonfmu:
             self.fmu.freeLibrary = lambda: None
         self.time = None
-        self.call("instantiate", self.fmu.instantiate, callbacks=self._cb, loggingOn=True)
+        self.call("instantiate", self.fmu.instantiate, callbacks=_callbacks(), loggingOn=True)
 
-    def _on_log(self, env, instance, status, category, message):
-        self.log.append((status, (category or b"").decode("utf-8", "replace"),
-                         (message or b"").decode("utf-8", "replace")))
+    def _on_log(self, status, category, message):
+        self.log.append((status, category, message))
         if len(self.log) > 1000:
             del self.log[:500]
 
@@ -145,3 +165,5 @@ class Instance:
             self.fmu.freeInstance()
         except Exception:
             pass
+        if _LOGGERS.get(self.name) is self:
+            del _LOGGERS[self.name]

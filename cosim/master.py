@@ -3,7 +3,7 @@ Gauss-Seidel, proper initialization, time events, streamed results.
 
 Time is ``start + k * h`` from an integer counter k. Multi-rate phase convention: an instance with step
 multiple m steps at k = 0, m, 2m, ... over [t, t + m h]; its inputs are sampled at the start of its step and
-its outputs change only at the end (faster instances see them held).
+its outputs are read at the end, t + m h (in between, the others see its previous outputs held).
 
 Order: the instance graph has an edge u -> v when an output of u is connected to an input of v that v's
 model structure declares as a direct dependency of one of its outputs. Its topological order is the order in
@@ -63,7 +63,7 @@ def order_instances(system: System):
         if state.get(n) == 2:
             return
         if state.get(n) == 1:
-            cyc = stack[stack.index(n):] + [n]
+            cyc = stack[stack.index(n):]          # ends with n again: the loop closed
             vars_ = [v for x, y in zip(cyc, cyc[1:]) for v in why[(x, y)]]
             raise SystemError_([f"algebraic loop through instances {' -> '.join(cyc)}: connections {vars_} "
                                 "each feed an output directly (declared output dependencies)"])
@@ -165,6 +165,7 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
                     sl.bool_vr.append(v.valueReference)
                     sl.bool_slot.append(index[key])
             sl.out_end = sl.out_start + len(sl.out_vr)
+            sl.feed = any(u.dependencies for u in system._infos[n].md.outputs)
             slots[n] = sl
         for c in system.connections:
             b, bv = c.dst.split(".", 1)
@@ -246,9 +247,14 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
             set_inputs(sl, t0)
         for sl in seq:
             sl.inst.call("fmi2ExitInitializationMode", sl.fmu.exitInitializationMode)
-        # propagate outputs through the connections before the first step
+        # propagate outputs through the connections before the first step (feedthrough ones in order first)
         for sl in seq:
-            set_inputs(sl, t0)
+            if sl.feed:
+                set_inputs(sl, t0)
+                get_outputs(sl)
+        for sl in seq:
+            if not sl.feed:
+                set_inputs(sl, t0)
             get_outputs(sl)
 
         names = ["time"] + rec
@@ -268,9 +274,9 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
         t_prog = t_wall0
         for k in range(n_steps):
             t = t0 + k * h
-            if ev_steps and ei < len(ev_steps):
-                apply_events(k)
+            t1 = t0 + (k + 1) * h
             if gs:
+                # in order: each instance takes the newest outputs of those before it (at t + h)
                 for sl in seq:
                     if k % sl.m == 0:
                         sl.inst.time = t
@@ -279,25 +285,39 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
                         st = sl.c_step(sl.comp, t, sl.m * h, 1)
                         if st > 1:
                             raise FMICallException("fmi2DoStep", st)
+                    if (k + 1) % sl.m == 0:     # a slow instance's outputs appear at the end of its step
                         get_outputs(sl)
-            else:
-                due = [sl for sl in seq if k % sl.m == 0]
-                for sl in due:
-                    set_inputs(sl, t)
-                for sl in due:
-                    sl.inst.time = t
-                    cur[0] = sl
-                    st = sl.c_step(sl.comp, t, sl.m * h, 1)
-                    if st > 1:
-                        raise FMICallException("fmi2DoStep", st)
-                for sl in due:
-                    get_outputs(sl)
-                # refresh feedthrough outputs with the new inputs, in topological order
-                t1 = t0 + (k + 1) * h
+                # time events at t + h act before the outputs at t + h are refreshed
+                if ei < len(ev_steps):
+                    apply_events(k + 1)
+                # feedthrough outputs at t + h from the inputs at t + h
                 for sl in seq:
-                    if sl.n_in and (k + 1) % sl.m == 0:
+                    if sl.feed and (k + 1) % sl.m == 0:
                         set_inputs(sl, t1)
                         get_outputs(sl)
+            else:
+                # all due instances step from the outputs at t (their inputs were set at the last point)
+                for sl in seq:
+                    if k % sl.m == 0:
+                        sl.inst.time = t
+                        cur[0] = sl
+                        st = sl.c_step(sl.comp, t, sl.m * h, 1)
+                        if st > 1:
+                            raise FMICallException("fmi2DoStep", st)
+                for sl in seq:
+                    if (k + 1) % sl.m == 0:     # a slow instance's outputs appear at the end of its step
+                        get_outputs(sl)
+                if ei < len(ev_steps):
+                    apply_events(k + 1)
+                # inputs for the next step: first the feedthrough instances in topological order (their outputs
+                # at t + h follow), then the others, which then see those refreshed outputs
+                for sl in seq:
+                    if sl.feed and (k + 1) % sl.m == 0:
+                        set_inputs(sl, t1)
+                        get_outputs(sl)
+                for sl in seq:
+                    if not sl.feed and (k + 1) % sl.m == 0:
+                        set_inputs(sl, t1)
             res.t_end = t0 + (k + 1) * h
             res.steps = k + 1
             if (k + 1) % every == 0:

@@ -33,14 +33,16 @@ def ensure_fmus(build_dir=DEFAULT_DIR, log=print):
         build_all(build_dir, names=missing)
 
 
-def system_for(sc: Scenario, layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR):
+def system_for(sc: Scenario, layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR, step_multiples=None):
     if sc.system is not None:
         s = parse_system(sc.system, sc.stop_time, step or sc.step, sc.output_interval, build_dir,
                          base=Path(sc.source).parent)
         if algorithm:
             s.algorithm = algorithm
+        for n, m in (step_multiples or {}).items():
+            s.instances[n].step_multiple = m
         return s
-    s = from_scenario(sc, layout or sc.layout, algorithm or sc.algorithm, step, build_dir)
+    s = from_scenario(sc, layout or sc.layout, algorithm or sc.algorithm, step, build_dir, step_multiples)
     if step and not math.isclose(round(s.output_interval / step) * step, s.output_interval, rel_tol=1e-9):
         s.output_interval = max(1, math.ceil(s.output_interval / step - 1e-9)) * step   # record every step or so
     return s
@@ -91,12 +93,12 @@ def summarize(csv_path, sc: Scenario, result, system):
 
 
 def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR,
-                 plots=True, log=print, progress=True):
+                 plots=True, log=print, progress=True, step_multiples=None):
     """Run a scenario through the master; write <out>/<name>.csv, .mat, _summary.json and the PNG pair."""
     sc = load(name_or_path)
     if sc.system is None:
         ensure_fmus(build_dir, log)
-    system = system_for(sc, layout, algorithm, step, build_dir)
+    system = system_for(sc, layout, algorithm, step, build_dir, step_multiples)
     out = Path(out)
     stem = out / sc.name
     csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")

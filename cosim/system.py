@@ -341,6 +341,8 @@ def from_scenario(sc, layout="rig", algorithm="gauss-seidel", step=None, build_d
     if p.N_f != 26.0:
         S.append(Signal(f"{plant}.N_f", "constant", {"value": p.N_f}))
     for n, m in (step_multiples or {}).items():
+        if n not in I:
+            raise SystemError_([f"step multiple for unknown instance {n!r}; instances: {sorted(I)}"])
         I[n].step_multiple = m
     rec = [f"{plant}.{v}" for v in ("w_td", "w_bit", "twist", "tau_fric", "stuck")]
     if layout in ("rig", "rig_pi"):

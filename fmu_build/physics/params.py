@@ -180,6 +180,7 @@ def check(p: RigParams) -> None:
             if v not in md["choices"]:
                 problems.append(f"{f.name} must be one of {md['choices']}, got {v!r}")
             continue
+        unit = "" if md["unit"] in ("1", "") else f" {md['unit']}"
         if isinstance(v, (tuple, list)):
             vals = list(v)
         else:
@@ -194,10 +195,10 @@ def check(p: RigParams) -> None:
             if md.get("integer") and int(x) != x:
                 problems.append(f"{f.name} must be an integer, got {x!r}")
             if "gt" in md and not x > md["gt"]:
-                problems.append(f"{f.name} must be > {md['gt']} {md['unit']}, got {x!r}")
+                problems.append(f"{f.name} must be > {md['gt']}{unit}, got {x!r}")
                 break
             if "ge" in md and not x >= md["ge"]:
-                problems.append(f"{f.name} must be >= {md['ge']} {md['unit']}, got {x!r}")
+                problems.append(f"{f.name} must be >= {md['ge']}{unit}, got {x!r}")
                 break
             if "lt" in md and not x < md["lt"]:
                 problems.append(f"{f.name} must be < {md['lt']}, got {x!r}")

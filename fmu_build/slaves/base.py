@@ -112,6 +112,10 @@ class SlaveBase(Fmi2Slave):
         self._spec[v.name] = v
 
     @staticmethod
+    def _unit(v: V):
+        return f" {v.unit}" if v.unit and v.unit != "1" else ""
+
+    @staticmethod
     def _describe(v: V):
         u = f" [{v.unit}]" if v.unit else ""
         return f"{v.description}{u}"
@@ -132,9 +136,9 @@ class SlaveBase(Fmi2Slave):
                 continue
             kind, lim = v.rule
             if kind == "gt" and not x > lim:
-                P.append(f"{name} must be > {lim} {v.unit}, got {x!r}")
+                P.append(f"{name} must be > {lim}{self._unit(v)}, got {x!r}")
             elif kind == "ge" and not x >= lim:
-                P.append(f"{name} must be >= {lim} {v.unit}, got {x!r}")
+                P.append(f"{name} must be >= {lim}{self._unit(v)}, got {x!r}")
             elif kind == "int_ge" and not x >= lim:
                 P.append(f"{name} must be an integer >= {lim}, got {x!r}")
             elif kind == "in" and x not in lim:
