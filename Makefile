@@ -13,9 +13,13 @@ $(BIN)/drillsim: pyproject.toml
 
 setup: $(BIN)/drillsim
 
-# Main job: build the FMUs, run the paper scenarios, write results, plots and the findings report to out/
+# Main job: build the FMUs, run the paper scenario through the co-simulation master (CSV, MAT, JSON, PNG in
+# out/), then the findings study (out/report/report.md with the paper-vs-ours table and the figures)
 run: setup
-	$(BIN)/drillsim report --out out
+	$(BIN)/drillsim build
+	$(BIN)/drillsim run bit_torque_15s --out out
+	$(BIN)/drillsim run bit_torque_accelerating --out out
+	$(BIN)/drillsim report --out out/report
 
 # Tests
 test: setup
