@@ -79,6 +79,13 @@ def _cmd_validate(a):
     return 1 if bad else 0
 
 
+def _cmd_coupling(a):
+    from .coupling import coupling_study
+    coupling_study(a.out, a.build_dir)
+    print(f"wrote {a.out}/coupling.md, {a.out}/coupling.png")
+    return 0
+
+
 def _cmd_list(a):
     from pathlib import Path
     from fmu_build.build import FMU_NAMES, DEFAULT_DIR
@@ -139,6 +146,10 @@ def main(argv=None):
     p.add_argument("--build-dir", default="build/fmus")
     p.add_argument("--layout", default="rig", choices=("rig", "rig_pi", "components"))
     p.set_defaults(fn=_cmd_validate)
+    p = sub.add_parser("coupling", help="coupling study: layouts x algorithms x steps vs the reference")
+    p.add_argument("--out", default="docs")
+    p.add_argument("--build-dir", default="build/fmus")
+    p.set_defaults(fn=_cmd_coupling)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")

@@ -87,7 +87,7 @@ class _Slot:
         self.inst, self.m = inst, m
         self.fmu = inst.fmu
         self.in_vr, self.in_src, self.in_fac, self.in_off, self.in_sig = [], [], [], [], []
-        self.out_vr, self.out_slot = [], []
+        self.out_vr, self.rec_vr = [], []
         self.bool_vr, self.bool_slot = [], []
 
     def freeze(self):
@@ -104,6 +104,10 @@ class _Slot:
         self.c_out_vr = (ctypes.c_uint * k)(*self.out_vr)
         self.c_out_val = (ctypes.c_double * k)()
         self.n_out = k
+        r = len(self.rec_vr)
+        self.c_rec_vr = (ctypes.c_uint * r)(*self.rec_vr)
+        self.c_rec_val = (ctypes.c_double * r)()
+        self.n_rec = r
         b = len(self.bool_vr)
         self.c_b_vr = (ctypes.c_uint * b)(*self.bool_vr)
         self.c_b_val = (ctypes.c_int * b)()
@@ -148,23 +152,32 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
         # value store for every output that is connected or recorded
         rec = system.record or [f"{n}.{v.name}" for n in order for v in system._infos[n].md.modelVariables
                                 if v.causality == "output"]
-        needed = {c.src for c in system.connections} | set(rec)
+        connected = {c.src for c in system.connections}
+        needed = connected | set(rec)
         for n in order:
             sl = _Slot(insts[n], system.instances[n].step_multiple)
             outs = [v for v in system._infos[n].md.modelVariables
                     if f"{n}.{v.name}" in needed and v.causality == "output"]
-            sl.out_start = len(values)          # this instance's Real outputs are values[out_start:out_end]
-            for v in sorted(outs, key=lambda v: v.type != "Real"):
-                key = f"{n}.{v.name}"
-                index[key] = len(values)
+            # Real outputs used by connections are read after every step; the rest only when recording
+            conn = [v for v in outs if v.type == "Real" and f"{n}.{v.name}" in connected]
+            rest = [v for v in outs if v not in conn]
+            sl.out_start = len(values)          # this instance's connected outputs are values[out_start:out_end]
+            for v in conn:
+                index[f"{n}.{v.name}"] = len(values)
                 values.append(0.0)
-                if v.type == "Real":
-                    sl.out_vr.append(v.valueReference)
-                    sl.out_slot.append(index[key])
-                else:
-                    sl.bool_vr.append(v.valueReference)
-                    sl.bool_slot.append(index[key])
-            sl.out_end = sl.out_start + len(sl.out_vr)
+                sl.out_vr.append(v.valueReference)
+            sl.out_end = len(values)
+            sl.rec_start = len(values)
+            for v in [v for v in rest if v.type == "Real"]:
+                index[f"{n}.{v.name}"] = len(values)
+                values.append(0.0)
+                sl.rec_vr.append(v.valueReference)
+            sl.rec_end = len(values)
+            for v in [v for v in rest if v.type != "Real"]:
+                index[f"{n}.{v.name}"] = len(values)
+                values.append(0.0)
+                sl.bool_vr.append(v.valueReference)
+                sl.bool_slot.append(index[f"{n}.{v.name}"])
             sl.feed = any(u.dependencies for u in system._infos[n].md.outputs)
             slots[n] = sl
         for c in system.connections:
@@ -216,12 +229,22 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
                 raise FMICallException("fmi2SetReal", st)
 
         def get_outputs(sl):
-            cur[0] = sl
+            """The outputs other instances read (after every step)."""
             if sl.n_out:
+                cur[0] = sl
                 st = sl.c_get(sl.comp, sl.c_out_vr, sl.n_out, sl.c_out_val)
                 if st > 1:
                     raise FMICallException("fmi2GetReal", st)
                 values[sl.out_start:sl.out_end] = sl.c_out_val[:]
+
+        def get_recorded(sl):
+            """The outputs only recorded (at output points)."""
+            cur[0] = sl
+            if sl.n_rec:
+                st = sl.c_get(sl.comp, sl.c_rec_vr, sl.n_rec, sl.c_rec_val)
+                if st > 1:
+                    raise FMICallException("fmi2GetReal", st)
+                values[sl.rec_start:sl.rec_end] = sl.c_rec_val[:]
             if sl.n_b:
                 st = sl.c_getb(sl.comp, sl.c_b_vr, sl.n_b, sl.c_b_val)
                 if st > 1:
@@ -231,11 +254,14 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
 
         def apply_events(kk):
             nonlocal ei
+            hit = False
             while ei < len(ev_steps) and ev_steps[ei][0] <= kk:
                 e = ev_steps[ei][1]
                 n, var = e.dst.split(".", 1)
                 insts[n].set(var, e.value)
                 ei += 1
+                hit = True
+            return hit
 
         # initialization: inputs (events at t0 included) set in initialization mode, in topological order
         for s in constants:
@@ -262,7 +288,10 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
             w.open(names)
             opened.append(w)
 
-        def record(t):
+        def record(t, kk=0):
+            for sl in seq:
+                if (sl.n_rec or sl.n_b) and kk % sl.m == 0:   # a slow instance's outputs held between its steps
+                    get_recorded(sl)
             row = [t]
             for kind, x in rec_cols:
                 row.append(values[x] if kind == "v" else insts[x.split(".", 1)[0]].get(x.split(".", 1)[1]))
@@ -271,6 +300,16 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
 
         record(t0)
         gs = system.algorithm == "gauss-seidel"
+        pos = {sl.inst.name: i for i, sl in enumerate(seq)}
+        for sl in seq:
+            sl.gs_refresh = False
+        for i, sl in enumerate(seq):
+            # after a Gauss-Seidel pass a feedthrough instance's outputs are already those of t + h unless one
+            # of its inputs comes from a time-varying signal, a later or slower instance
+            srcs = [c.src.split(".", 1)[0] for c in system.connections if c.dst.split(".", 1)[0] == sl.inst.name]
+            sl.gs_refresh = sl.feed and (any(x is not None for x in sl.in_sig) or sl.m > 1 or
+                                         any(pos[a] >= i or slots[a].m > 1 or slots[a].gs_refresh
+                                             for a in srcs))
         t_prog = t_wall0
         for k in range(n_steps):
             t = t0 + k * h
@@ -288,11 +327,10 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
                     if (k + 1) % sl.m == 0:     # a slow instance's outputs appear at the end of its step
                         get_outputs(sl)
                 # time events at t + h act before the outputs at t + h are refreshed
-                if ei < len(ev_steps):
-                    apply_events(k + 1)
+                hit = ei < len(ev_steps) and apply_events(k + 1)
                 # feedthrough outputs at t + h from the inputs at t + h
                 for sl in seq:
-                    if sl.feed and (k + 1) % sl.m == 0:
+                    if (sl.gs_refresh or (hit and sl.feed)) and (k + 1) % sl.m == 0:
                         set_inputs(sl, t1)
                         get_outputs(sl)
             else:
@@ -321,7 +359,7 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
             res.t_end = t0 + (k + 1) * h
             res.steps = k + 1
             if (k + 1) % every == 0:
-                record(res.t_end)
+                record(res.t_end, k + 1)
             if progress is not None and (k & 255) == 0:
                 now = _time.perf_counter()
                 if now - t_prog > 0.2:
