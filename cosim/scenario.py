@@ -65,7 +65,7 @@ class Scenario:
     paper: str = ""
     bit_torque: dict = field(default_factory=lambda: {"kind": "none"})
     windows: dict = field(default_factory=dict)
-    h_max: float = 1e-3
+    h_max: float = 2e-3
     source: str = ""
     layout: str = "rig"           # how the master cuts it into FMUs (cosim.system.LAYOUTS)
     algorithm: str = "gauss-seidel"
@@ -123,7 +123,7 @@ def parse(data: dict, source="<scenario>") -> Scenario:
     oi = data.get("output_interval", step)
     if "output_interval" in data:
         oi = _num(data, "output_interval", P, "")
-    h_max = data.get("h_max", 1e-3)
+    h_max = data.get("h_max", 2e-3)   # s: largest internal step (2nd-order slip; passes every reference at 2 ms)
     if step and stop and not _whole(stop, step):
         P.append(f"stop_time {stop} s must be a whole multiple of step {step} s")
     if step and oi and not _whole(oi, step):

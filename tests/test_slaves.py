@@ -41,11 +41,11 @@ def test_nonfinite_input_discards_step_and_keeps_state():
     s.exit_initialization_mode()
     s.tau_td = 1.0
     assert s.do_step(0.0, 1e-3)
-    w = s.w_td
+    w = s.get_real([vr(s, "w_td")])
     s.tau_td = float("inf")
     assert s.do_step(1e-3, 1e-3) is False
     assert "tau_td must be finite" in s.log_queue[-1].msg and "t = 0.001" in s.log_queue[-1].msg
-    assert s.w_td == w
+    assert s.get_real([vr(s, "w_td")]) == w
 
 
 def test_pi_slave_feedthrough_and_antiwindup():

@@ -9,7 +9,7 @@ unstable at any practical communication step.
 """
 from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD
 from fmu_build.slaves.base import V
-from fmu_build.slaves.plant import FRICTION, P, STRUCT, PlantSlave, plant_parameters
+from fmu_build.slaves.plant import FRICTION, P, STRUCT, PlantSlave, plant_parameters, state_output
 
 
 class DrillString(PlantSlave):
@@ -20,13 +20,13 @@ class DrillString(PlantSlave):
         V("tau_td", "input", 0.0, "N.m", "torque on the top DOF (top-drive motor air-gap torque)"),
         V("tau_bm", "input", 0.0, "N.m", "torque on J1 from the J1 motor, positive accelerates the bit"),
         V("N_f", "input", float(P.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
-        V("phi_td", "output", 0.0, "rad", "top-drive angle"),
-        V("phi_bit", "output", 0.0, "rad", "bit (J1) angle"),
-        V("w_td", "output", 0.0, "rad/s", "top-drive angular speed"),
-        V("w_bit", "output", 0.0, "rad/s", "bit (J1) angular speed"),
-        V("twist", "output", 0.0, "rad", "string twist phi_td - phi_bit"),
-        V("tau_fric", "output", 0.0, "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
-        V("stuck", "output", False, "", "true while |w_bit| < 10 w_th (the bit sticks)"),
+        state_output("phi_td", "rad", "top-drive angle"),
+        state_output("phi_bit", "rad", "bit (J1) angle"),
+        state_output("w_td", "rad/s", "top-drive angular speed"),
+        state_output("w_bit", "rad/s", "bit (J1) angular speed"),
+        state_output("twist", "rad", "string twist phi_td - phi_bit"),
+        state_output("tau_fric", "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
+        state_output("stuck", "", "true while |w_bit| < 10 w_th (the bit sticks)"),
         *plant_parameters(STRUCT + FRICTION),
     )
 
@@ -39,7 +39,3 @@ class DrillString(PlantSlave):
     def apply_inputs(self, st):
         st.u[U_TAU_TD] = self.tau_td
         st.u[U_TAU_EXT] = self.tau_bm
-
-    def publish(self, o):
-        self.phi_td, self.phi_bit, self.w_td, self.w_bit = o["phi_td"], o["phi_bit"], o["w_td"], o["w_bit"]
-        self.twist, self.tau_fric, self.stuck = o["twist"], o["tau_fric"], bool(o["stuck"])

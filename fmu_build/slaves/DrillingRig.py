@@ -12,7 +12,7 @@ sampled speed loop with the paper's gains needs a communication step <= 1 ms (do
 """
 from fmu_build.physics.integrator import U_TAU_EXT, U_V_BM, U_V_TD, U_W_REF
 from fmu_build.slaves.base import V
-from fmu_build.slaves.plant import FRICTION, MOTOR, P, STRUCT, PlantSlave, plant_parameters
+from fmu_build.slaves.plant import FRICTION, MOTOR, P, STRUCT, PlantSlave, plant_parameters, state_output
 
 
 class DrillingRig(PlantSlave):
@@ -25,17 +25,17 @@ class DrillingRig(PlantSlave):
         V("tau_ext", "input", 0.0, "N.m", "ideal external torque on J1, positive accelerates the bit"),
         V("N_f", "input", float(P.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
         V("w_ref", "input", float(P.w_ref), "rad/s", "top-drive speed set-point (speed_loop true)"),
-        V("phi_td", "output", 0.0, "rad", "top-drive angle"),
-        V("phi_bit", "output", 0.0, "rad", "bit (J1) angle"),
-        V("w_td", "output", 0.0, "rad/s", "top-drive angular speed"),
-        V("w_bit", "output", 0.0, "rad/s", "bit (J1) angular speed"),
-        V("twist", "output", 0.0, "rad", "string twist phi_td - phi_bit"),
-        V("i_td", "output", 0.0, "A", "top-drive armature current"),
-        V("i_bm", "output", 0.0, "A", "J1 motor armature current"),
-        V("tau_td", "output", 0.0, "N.m", "top-drive motor torque k_t i_td"),
-        V("tau_bm", "output", 0.0, "N.m", "torque of the J1 motor on J1 (k_t i_bm + tau_ext)"),
-        V("tau_fric", "output", 0.0, "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
-        V("stuck", "output", False, "", "true while |w_bit| < 10 w_th (the bit sticks)"),
+        state_output("phi_td", "rad", "top-drive angle"),
+        state_output("phi_bit", "rad", "bit (J1) angle"),
+        state_output("w_td", "rad/s", "top-drive angular speed"),
+        state_output("w_bit", "rad/s", "bit (J1) angular speed"),
+        state_output("twist", "rad", "string twist phi_td - phi_bit"),
+        state_output("i_td", "A", "top-drive armature current"),
+        state_output("i_bm", "A", "J1 motor armature current"),
+        state_output("tau_td", "N.m", "top-drive motor torque k_t i_td"),
+        state_output("tau_bm", "N.m", "torque of the J1 motor on J1 (k_t i_bm + tau_ext)"),
+        state_output("tau_fric", "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
+        state_output("stuck", "", "true while |w_bit| < 10 w_th (the bit sticks)"),
         *plant_parameters(STRUCT + MOTOR + FRICTION),
         V("bm_model", "parameter", P.bm_model, "", "J1 motor: 'dc' (DC motor driven by v_bm) or 'ideal' "
           "(none; use tau_ext)", rule=("in", ("dc", "ideal"))),
@@ -58,9 +58,3 @@ class DrillingRig(PlantSlave):
         st.u[U_V_BM] = self.v_bm
         st.u[U_TAU_EXT] = self.tau_ext
         st.u[U_W_REF] = self.w_ref
-
-    def publish(self, o):
-        self.phi_td, self.phi_bit, self.w_td, self.w_bit = o["phi_td"], o["phi_bit"], o["w_td"], o["w_bit"]
-        self.twist, self.i_td, self.i_bm = o["twist"], o["i_td"], o["i_bm"]
-        self.tau_td, self.tau_bm, self.tau_fric = o["tau_td"], o["tau_bm"], o["tau_fric"]
-        self.stuck = bool(o["stuck"])

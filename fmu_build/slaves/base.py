@@ -101,9 +101,12 @@ class SlaveBase(Fmi2Slave):
         else:
             vari = Fmi2Variability.continuous if typ is Real else Fmi2Variability.discrete
         kw = dict(causality=caus, variability=vari, description=self._describe(v))
-        if "getter" in v.extra:   # an output computed on request (direct feedthrough of the inputs)
-            method = v.extra["getter"]
-            kw["getter"] = lambda: getattr(self, method)()
+        if "getter" in v.extra:   # an output computed on request (feedthrough, or read from the model's state)
+            method, arg = v.extra["getter"], v.extra.get("arg")
+            if arg is None:
+                kw["getter"] = lambda: getattr(self, method)()
+            else:
+                kw["getter"] = lambda: getattr(self, method)(arg)
         if v.causality == "output":
             kw["initial"] = Fmi2Initial.calculated
         else:

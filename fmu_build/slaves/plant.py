@@ -3,7 +3,7 @@ the glue between the FMI life cycle and the physics stepper (setup, retuning of 
 run, full state capture)."""
 from __future__ import annotations
 
-from fmu_build.physics.integrator import Stepper
+from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD, Stepper
 from fmu_build.physics.params import PARAMETER_SETS, ParameterError
 from fmu_build.slaves.base import SlaveBase, V
 
@@ -42,15 +42,52 @@ def plant_parameters(names):
                      rule=("ge", 0) if name in _NONNEG else ("gt", 0)))
     out.append(V("friction", "parameter", "sampaio_weber", "", "bit-rock friction law: 'sampaio_weber' "
                  "(Eq. 7-8) or 'karnopp'", rule=("in", ("sampaio_weber", "karnopp"))))
-    out.append(V("h_max", "parameter", 1e-3, "s", "largest internal step of the integrator", rule=("gt", 0)))
+    out.append(V("h_max", "parameter", 2e-3, "s", "largest internal step of the integrator (2 ms meets every "
+                 "reference tolerance; communication steps below it are integrated in one internal step)",
+                 rule=("gt", 0)))
     return out
+
+
+def state_output(name, unit, description):
+    """An output read from the stepper's state when the host asks for it (nothing is copied per step)."""
+    return V(name, "output", False if name == "stuck" else 0.0, unit, description,
+             extra={"getter": "state_output", "arg": name})
 
 
 class PlantSlave(SlaveBase):
     """A slave around :class:`Stepper`. Subclasses give ``PARAMS`` (RigParams names), ``rig_params()``,
-    ``stepper_options()``, ``apply_inputs(stepper)`` and ``publish(outputs)``."""
+    ``stepper_options()`` and ``apply_inputs(stepper)``; outputs are read from the stepper's state on request."""
 
     PARAMS: tuple = ()
+
+    def state_output(self, name):
+        if not self._ready:
+            return False if name == "stuck" else 0.0
+        st = self.stepper
+        x, s, p = st.x, st.sys, st.p
+        if name == "w_bit":
+            return float(x[s.iw_bit])
+        if name == "w_td":
+            return float(x[s.iw_td])
+        if name == "tau_fric":
+            return float(st.tau_r)
+        if name == "stuck":
+            return bool(abs(x[s.iw_bit]) < 10 * p.w_th)
+        if name == "phi_bit":
+            return float(x[0])
+        if name == "phi_td":
+            return float(x[s.n - 1])
+        if name == "twist":
+            return float(x[s.n - 1] - x[0])
+        if name == "i_td":
+            return float(x[s.ii_td])
+        if name == "i_bm":
+            return float(x[s.ii_bm])
+        if name == "tau_td":
+            return float((p.k_t * x[s.ii_td] if s.td_motor else 0.0) + st.u[U_TAU_TD])
+        if name == "tau_bm":
+            return float((p.k_t * x[s.ii_bm] if p.bm_model == "dc" else 0.0) + st.u[U_TAU_EXT])
+        raise KeyError(name)
 
     def rig_params(self, **extra):
         vals = {k: getattr(self, k) for k in self.PARAMS}
@@ -66,7 +103,6 @@ class PlantSlave(SlaveBase):
         self.stepper = Stepper(self.rig_params(), friction=self.friction, h_max=self.h_max,
                                **self.stepper_options())
         self._tuned = self._friction_values()
-        self.publish(self.stepper.outputs())
 
     def _friction_values(self):
         return tuple(getattr(self, k) for k in FRICTION)
@@ -90,7 +126,6 @@ class PlantSlave(SlaveBase):
         self.apply_inputs(st)
         st.N_f = self.N_f
         st.step(h)
-        self.publish(st.outputs())
 
     def internal_state(self):
         x, u, N_f, tau_r = self.stepper.get_state()
@@ -103,4 +138,3 @@ class PlantSlave(SlaveBase):
         if any(getattr(self.stepper.p, k) != v for k, v in zip(FRICTION, tuned)):
             self.stepper.retune(**dict(zip(FRICTION, tuned)))
         self._tuned = tuned
-        self.publish(self.stepper.outputs())
