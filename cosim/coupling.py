@@ -96,7 +96,18 @@ def _write(rows, path, t_end):
                      f"{r['period_err']:+.2e} | {r['w_bit_max_err']:+.3f} | {r['rtf']:.0f} |")
         else:
             L.append(f"| {r['layout']} | {r['algorithm']} | {r['step']:g} | **no** | | | | |")
-    L += ["", "![coupling](coupling.png)", ""]
+    L += ["", "![coupling](coupling.png)", "",
+          "## Reading it, and the default step", "",
+          "- `rig` (the speed loop inside DrillingRig, only the J1 torque controller outside) is stable at every "
+          "step and its error does not grow with the step: the plant integrates itself (internal step <= 2 ms) "
+          "and the bit controller only switches a level. **The shipped scenarios use it with a 10 ms step** "
+          "(the fastest here, errors at the reference's own resolution).",
+          "- `rig_pi` (the sampled PI outside the plant) is unstable above 1 ms: with the paper's gains the speed "
+          "loop crosses over near 120 Hz with ~20 deg of phase margin, and sampling plus the zero-order hold eat "
+          "it. Use <= 1 ms, or lower kp (the findings move with kp; see docs/calibration.md).",
+          "- `components` (the motor/shaft cut of the Modelica Standard Library) adds a step of delay in the "
+          "torque path: Gauss-Seidel is stable to 2 ms, Jacobi only to 0.25 ms. Both converge to the reference "
+          "as the step shrinks (first order; tests/test_fmus.py).", ""]
     Path(path).write_text("\n".join(L))
 
 

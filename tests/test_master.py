@@ -150,7 +150,7 @@ def test_failing_fmu_stops_cleanly_and_names_instance_time_reason(fmudir, tmp_pa
     assert "mu_brk must be >= 0" in r.message and "-1.0" in r.message
     d = read_csv(csv)
     assert d["time"][-1] == pytest.approx(5.0)      # everything up to the failure is written
-    assert d["time"].size == 5001
+    assert d["time"].size == round(5.0 / s.output_interval) + 1
 
 
 def test_interrupt_writes_results_so_far(fmudir, tmp_path):
