@@ -86,6 +86,12 @@ def _cmd_coupling(a):
     return 0
 
 
+def _cmd_modelica(a):
+    from .modelica import write_paper_record
+    print(f"wrote {write_paper_record()}")
+    return 0
+
+
 def _cmd_list(a):
     from pathlib import Path
     from fmu_build.build import FMU_NAMES, DEFAULT_DIR
@@ -150,6 +156,8 @@ def main(argv=None):
     p.add_argument("--out", default="docs")
     p.add_argument("--build-dir", default="build/fmus")
     p.set_defaults(fn=_cmd_coupling)
+    p = sub.add_parser("modelica", help="regenerate modelica/DrillString/Parameters/Paper.mo from the paper set")
+    p.set_defaults(fn=_cmd_modelica)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")

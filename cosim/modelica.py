@@ -1,0 +1,68 @@
+"""The Modelica package ``modelica/DrillString`` takes every value from the record ``Parameters.Paper``, which
+is generated here from the Python ``paper`` set: one source of truth. ``drillsim modelica`` regenerates it;
+a test checks the committed file is current and parses the whole package with an independent Modelica
+grammar (modelica-builder).
+"""
+from __future__ import annotations
+
+from dataclasses import fields
+from pathlib import Path
+
+from fmu_build.physics.params import PARAMETER_SETS
+
+__all__ = ["paper_record", "write_paper_record", "PACKAGE", "SI_TYPES"]
+
+PACKAGE = Path(__file__).resolve().parents[1] / "modelica" / "DrillString"
+
+SI_TYPES = {"kg.m2": "SI.Inertia", "m": "SI.Length", "kg/m3": "SI.Density", "Pa": "SI.ModulusOfElasticity",
+            "N.m/rad": "SI.RotationalSpringConstant", "N.m.s/rad": "SI.RotationalDampingConstant",
+            "H": "SI.Inductance", "Ohm": "SI.Resistance", "N.m/A": "SI.ElectricalTorqueConstant", "N": "SI.Force",
+            "rad/s": "SI.AngularVelocity", "V": "SI.Voltage", "N.m": "SI.Torque"}
+
+
+def _mo(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return f'"{v}"'
+    return repr(v)
+
+
+def paper_record(name="paper") -> str:
+    p = PARAMETER_SETS[name]
+    L = ["within DrillString.Parameters;",
+         'record Paper "The paper parameter set (generated from fmu_build/physics/params.py by drillsim modelica; '
+         'do not edit)"',
+         "  extends Modelica.Icons.Record;",
+         "  import SI = Modelica.Units.SI;"]
+    for f in fields(p):
+        v = getattr(p, f.name)
+        if v is None:
+            continue           # per-element overrides: none in the paper set
+        unit = f.metadata["unit"]
+        desc = f"{f.metadata['reason']} [{f.metadata['source']}]".replace('"', "'")
+        if isinstance(v, str):
+            typ = "String"
+        elif isinstance(v, int):
+            typ = "Integer"
+        elif unit in SI_TYPES:
+            typ = SI_TYPES[unit]
+        else:
+            typ = f'Real(unit="{unit}")' if unit else "Real"
+        if typ.startswith("Real("):
+            L.append(f'  parameter Real {f.name}(unit="{unit}") = {_mo(v)} "{desc}";')
+        else:
+            L.append(f'  parameter {typ} {f.name} = {_mo(v)} "{desc}";')
+    L += ["end Paper;", ""]
+    return "\n".join(L)
+
+
+def write_paper_record(package=PACKAGE) -> Path:
+    d = Path(package) / "Parameters"
+    d.mkdir(parents=True, exist_ok=True)
+    (d / "package.mo").write_text('within DrillString;\npackage Parameters "Named parameter sets"\n'
+                                  "  extends Modelica.Icons.Package;\nend Parameters;\n")
+    (d / "package.order").write_text("Paper\n")
+    out = d / "Paper.mo"
+    out.write_text(paper_record())
+    return out

@@ -1,0 +1,4 @@
+within DrillString;
+package Parameters "Named parameter sets"
+  extends Modelica.Icons.Package;
+end Parameters;

@@ -1,0 +1,108 @@
+"""The Modelica package: parsed by an independent Modelica grammar (modelica-builder's ANTLR grammar), laid out
+like the MSL, and holding exactly the Python paper set and the paper's scenarios."""
+import re
+from pathlib import Path
+
+import pytest
+from antlr4 import CommonTokenStream, FileStream
+from antlr4.error.ErrorListener import ErrorListener
+from modelica_builder.model import Model
+from modelica_builder.modelica_parser.modelicaLexer import modelicaLexer
+from modelica_builder.modelica_parser.modelicaParser import modelicaParser
+
+from cosim.modelica import PACKAGE, paper_record
+from cosim.scenario import load
+from fmu_build.physics.params import PARAMETER_SETS
+
+FILES = sorted(PACKAGE.rglob("*.mo"))
+
+
+class _Errors(ErrorListener):
+    def __init__(self):
+        self.errors = []
+
+    def syntaxError(self, recognizer, offending, line, column, msg, e):
+        self.errors.append(f"{line}:{column}: {msg}")
+
+
+def syntax_errors(path):
+    lexer = modelicaLexer(FileStream(str(path)))
+    parser = modelicaParser(CommonTokenStream(lexer))
+    err = _Errors()
+    for x in (lexer, parser):
+        x.removeErrorListeners()
+        x.addErrorListener(err)
+    parser.stored_definition()
+    return err.errors
+
+
+@pytest.mark.parametrize("path", FILES, ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_every_file_parses(path):
+    assert syntax_errors(path) == []
+
+
+def test_parser_has_teeth(tmp_path):
+    bad = tmp_path / "Broken.mo"
+    bad.write_text("model Broken\n  Real x\nequation\n  x = ;\nend Broken;\n")
+    assert syntax_errors(bad)
+
+
+def test_package_layout_like_msl():
+    for d in [PACKAGE] + [p for p in PACKAGE.iterdir() if p.is_dir()]:
+        assert (d / "package.mo").exists(), d
+        order = (d / "package.order").read_text().split()
+        classes = sorted([p.stem for p in d.glob("*.mo") if p.stem != "package"] +
+                         [p.name for p in d.iterdir() if p.is_dir()])
+        assert sorted(order) == classes, d
+        for p in d.glob("*.mo"):
+            if p.stem != "package":
+                text = p.read_text()
+                assert re.search(rf"^(partial )?(model|block|record) {p.stem}\b", text, re.M), p   # one class per file
+
+
+def test_every_declaration_has_a_description():
+    decl = re.compile(r"^\s*(parameter |final parameter )?(SI\.\w+|Real|Integer|String|Modelica\.[\w.]+|DrillString\.[\w.]+|"
+                      r"TorsionalChain|DCMotor|BitRockFriction)(\([^)]*\))?(\[[^\]]*\])? \w+.*;\s*$")
+    for p in FILES:
+        for line in p.read_text().splitlines():
+            if decl.match(line) and "import" not in line:
+                assert re.search(r'"[^"]+"', line), f"{p.name}: no description: {line.strip()}"
+
+
+def test_paper_record_is_generated_from_python():
+    assert (PACKAGE / "Parameters" / "Paper.mo").read_text() == paper_record(), "run: drillsim modelica"
+
+
+def test_paper_record_values_equal_python():
+    m = Model(str(PACKAGE / "Parameters" / "Paper.mo"))
+    p = PARAMETER_SETS["paper"]
+    text = (PACKAGE / "Parameters" / "Paper.mo").read_text()
+    n_checked = 0
+    for typ, name in re.findall(r"parameter (SI\.\w+|Real|Integer|String) (\w+)", text):
+        v = m.get_parameter_value(typ, name)
+        py = getattr(p, name)
+        if isinstance(py, str):
+            assert v.strip('"') == py, name
+        else:
+            assert float(v) == float(py), name
+        n_checked += 1
+    assert n_checked >= 25
+
+
+@pytest.mark.parametrize("example, scenario", [("Baseline", "baseline"), ("BitTorque15s", "bit_torque_15s"),
+                                               ("BitTorque14s", "bit_torque_14s"),
+                                               ("BitTorque13_25s", "bit_torque_13_25s"),
+                                               ("BitTorqueLiteral", "bit_torque_15s_literal"),
+                                               ("BitTorqueAccelerating", "bit_torque_accelerating")])
+def test_examples_are_the_python_scenarios(example, scenario):
+    text = (PACKAGE / "Examples" / f"{example}.mo").read_text()
+    sc = load(scenario)
+    stop = float(re.search(r"StopTime=([\d.]+)", text).group(1))
+    assert stop == sc.stop_time
+    level, t_on, t_off = (float(x) for x in re.search(r"level=([-\d.]+), t_on=([\d.]+), t_off=([\d.]+)", text).groups())
+    if sc.timed_windows():
+        (a, b, lvl), = sc.timed_windows()
+        assert (level, t_on, t_off) == (lvl, a, b)
+    else:
+        assert level == 0.0
+    assert "experiment(" in text and "Tolerance=" in text and "Interval=" in text
