@@ -92,6 +92,17 @@ def _cmd_modelica(a):
     return 0
 
 
+def _cmd_crosscheck(a):
+    from pathlib import Path
+    from fmu_build.build import FMU_NAMES
+    from .crosscheck import write_crosscheck
+    from .runner import ensure_fmus
+    ensure_fmus(a.build_dir)
+    for d in write_crosscheck(a.root, {n: Path(a.build_dir) / f"{n}.fmu" for n in FMU_NAMES}):
+        print(f"wrote {d}")
+    return 0
+
+
 def _cmd_list(a):
     from pathlib import Path
     from fmu_build.build import FMU_NAMES, DEFAULT_DIR
@@ -158,6 +169,10 @@ def main(argv=None):
     p.set_defaults(fn=_cmd_coupling)
     p = sub.add_parser("modelica", help="regenerate modelica/DrillString/Parameters/Paper.mo from the paper set")
     p.set_defaults(fn=_cmd_modelica)
+    p = sub.add_parser("crosscheck", help="write FMI cross-check folders (FMU, _in.csv, _ref.csv, _ref.opt)")
+    p.add_argument("root", help="folder to write fmus/2.0/cs/<platform>/drillsim/<version>/<Model>/ into")
+    p.add_argument("--build-dir", default="build/fmus")
+    p.set_defaults(fn=_cmd_crosscheck)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")
