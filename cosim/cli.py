@@ -45,7 +45,7 @@ def _cmd_run(a):
     r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
                               build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult)
     rt = summary.get("real_time_factor")
-    print(f"{summary['scenario']}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real time)" if rt else r.message)
+    print(f"{summary.get('scenario') or summary.get('ssp')}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real time)" if rt else r.message)
     if "onset" in summary:
         print(f"  onset {summary['onset']:.3f} s")
     for k, w in summary.get("windows", {}).items():
@@ -103,6 +103,17 @@ def _cmd_crosscheck(a):
     return 0
 
 
+def _cmd_export_ssp(a):
+    from .runner import ensure_fmus, system_for
+    from .scenario import load
+    from .ssp import export_ssp
+    sc = load(a.scenario)
+    ensure_fmus(a.build_dir)
+    s = system_for(sc, layout=a.layout, step=a.step, build_dir=a.build_dir)
+    print(f"wrote {export_ssp(s, a.out, name=sc.name)}")
+    return 0
+
+
 def _cmd_list(a):
     from pathlib import Path
     from fmu_build.build import FMU_NAMES, DEFAULT_DIR
@@ -141,7 +152,7 @@ def main(argv=None):
     p = sub.add_parser("host-env", help="print the environment a C/C++ host needs to run our pythonfmu FMUs")
     p.set_defaults(fn=_cmd_host_env)
     p = sub.add_parser("run", help="run a scenario through the co-simulation master")
-    p.add_argument("scenario", help="shipped scenario name or a .toml file")
+    p.add_argument("scenario", help="shipped scenario name, a .toml file, an .ssp archive or an unpacked SSP folder")
     p.add_argument("--layout", choices=("rig", "rig_pi", "components"), default=None,
                    help="how the rig is cut into FMUs (default: the scenario's, else rig)")
     p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"), default=None)
@@ -173,6 +184,13 @@ def main(argv=None):
     p.add_argument("root", help="folder to write fmus/2.0/cs/<platform>/drillsim/<version>/<Model>/ into")
     p.add_argument("--build-dir", default="build/fmus")
     p.set_defaults(fn=_cmd_crosscheck)
+    p = sub.add_parser("export-ssp", help="write a scenario's system as an SSP 1.0 archive (with the FMUs)")
+    p.add_argument("scenario")
+    p.add_argument("out")
+    p.add_argument("--layout", default=None, choices=("rig", "rig_pi", "components"))
+    p.add_argument("--step", type=float, default=None)
+    p.add_argument("--build-dir", default="build/fmus")
+    p.set_defaults(fn=_cmd_export_ssp)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)
     p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")

@@ -94,7 +94,11 @@ def summarize(csv_path, sc: Scenario, result, system):
 
 def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR,
                  plots=True, log=print, progress=True, step_multiples=None):
-    """Run a scenario through the master; write <out>/<name>.csv, .mat, _summary.json and the PNG pair."""
+    """Run a scenario (or an SSP archive / unpacked SSP folder) through the master; write <out>/<name>.csv,
+    .mat, _summary.json and the PNG pair."""
+    p = Path(str(name_or_path))
+    if p.suffix == ".ssp" or (p.is_dir() and (p / "SystemStructure.ssd").exists()):
+        return _run_ssp(p, out, step, algorithm, plots, progress)
     sc = load(name_or_path)
     if sc.system is None:
         ensure_fmus(build_dir, log)
@@ -114,6 +118,31 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
         d = res.read_csv(csv_path)
         r.outputs["plots"] = plot_pair(d, stem, title=f"{sc.name} ({system.algorithm}, h = {system.step:g} s): "
                                                       f"{sc.title}", windows=_windows(d, system))
+    return r, summary
+
+
+def _run_ssp(path, out, step, algorithm, plots, progress):
+    from .ssp import import_ssp
+    system = import_ssp(path, step=step)
+    if algorithm:
+        system.algorithm = algorithm
+    stem = Path(out) / path.stem
+    csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")
+    bar = _Progress() if progress else None
+    r = run(system, writers=[res.CsvWriter(csv_path), res.MatWriter(mat_path)], progress=bar)
+    if bar:
+        bar.done()
+    r.outputs = {"csv": csv_path, "mat": mat_path}
+    summary = {"ssp": str(path), "success": r.success, "message": r.message, "t_end": r.t_end, "steps": r.steps,
+               "wall_s": round(r.wall_s, 3), "algorithm": system.algorithm, "step": system.step,
+               "real_time_factor": (r.t_end - system.start_time) / r.wall_s if r.wall_s else None}
+    r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
+    if plots:
+        from .plotting import plot_pair
+        try:
+            r.outputs["plots"] = plot_pair(res.read_csv(csv_path), stem, title=path.name)
+        except KeyError:
+            pass                       # not our rig: no paper figure pair to draw
     return r, summary
 
 

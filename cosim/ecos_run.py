@@ -1,0 +1,41 @@
+"""Run an SSP in ecos (ecospy, in-process), reading signals at full precision after every step.
+
+    python -m cosim.ecos_run <file.ssp> <step> <stop> <out.csv> <instance::var> ...
+
+Separate process on purpose: ecos' library needs libtbb loaded first (from the ``tbb`` package), which is done
+here before ecospy is imported.
+"""
+from __future__ import annotations
+
+import ctypes
+import glob
+import sys
+from pathlib import Path
+
+
+def main(argv):
+    ssp, step, stop, out, *signals = argv
+    for lib in sorted(glob.glob(str(Path(sys.prefix) / "lib" / "libtbb*.so*"))):
+        try:
+            ctypes.CDLL(lib, mode=ctypes.RTLD_GLOBAL)
+        except OSError:
+            pass
+    from ecospy import EcosSimulation
+    sim = EcosSimulation(ssp_path=ssp, step_size=float(step))
+    sim.init()
+    h = float(step)
+    n = int(round(float(stop) / h))
+    with open(out, "w") as f:
+        f.write(",".join(['"time"'] + [f'"{s.replace("::", ".")}"' for s in signals]) + "\n")
+        f.write(",".join([repr(0.0)] + [repr(sim.get_real(s)) for s in signals]) + "\n")
+        for k in range(n):
+            sim.step(1)
+            f.write(",".join([repr((k + 1) * h)] + [repr(sim.get_real(s)) for s in signals]) + "\n")
+    sim.terminate()
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
+    import os
+    sys.stdout.flush()
+    os._exit(0)      # skip pythonfmu's interpreter-teardown crash (cosim/fmi.py)

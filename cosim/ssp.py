@@ -1,0 +1,228 @@
+"""SSP 1.0 export and import.
+
+Export (``drillsim export-ssp <scenario> <out.ssp>``): a System Structure Description with one component per
+instance (connectors with units), the connections (with LinearTransformation), one ``.ssv`` parameter set bound
+to each component (its parameters and the constant input values), the default experiment, the OSP step-size
+annotation for per-instance steps, and the FMUs in ``resources/``.
+
+Import (``drillsim run <file.ssp | folder>``): components, connections with linear transformations, ``.ssv``
+parameter bindings (files or inline) and step-size hints are honoured; anything else in the file (nested systems,
+signal dictionaries, parameter mappings, other transformations, ...) is reported by name and the import fails
+rather than run something else than what the file says.
+"""
+from __future__ import annotations
+
+import shutil
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from fmpy import read_model_description
+
+from .system import Connection, Instance, Signal, System, SystemError_
+
+__all__ = ["export_ssp", "import_ssp", "SUPPORTED"]
+
+SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+NS = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP}
+for k, v in NS.items():
+    ET.register_namespace(k, v)
+
+SUPPORTED = ["ssd:System", "ssd:Elements/ssd:Component (FMU)", "ssd:Connectors", "ssd:Connections",
+             "ssc:LinearTransformation", "ssd:ParameterBindings (.ssv file or inline ssv:ParameterValues)",
+             "ssd:DefaultExperiment", "osp:StepSizeHint", "ssd:Units", "ssc:Annotation"]
+
+
+def _q(ns, tag):
+    return f"{{{NS[ns]}}}{tag}"
+
+
+def _typed(parent, ns, v, value):
+    t = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String", "Enumeration": "Integer"}[v.type]
+    if t == "Boolean":
+        value = "true" if value in (True, "true", 1) else "false"
+    ET.SubElement(parent, _q(ns, t), {"value": repr(float(value)) if t == "Real" else str(value)})
+
+
+def export_ssp(system: System, out, name="system"):
+    """Write ``system`` (validated) as an SSP archive at ``out``; return the path."""
+    system.validate()
+    out = Path(out)
+    infos = system._infos
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": name})
+    sysel = ET.SubElement(root, _q("ssd", "System"), {"name": name})
+    elements = ET.SubElement(sysel, _q("ssd", "Elements"))
+    ssvs = {}
+    units = set()
+    consts = {s.dst: s.args["value"] for s in system.signals if s.kind == "constant"}
+    others = [s for s in system.signals if s.kind != "constant"]
+    if others or system.events:
+        raise SystemError_([f"SSP export supports constant input signals only; not exportable: "
+                            f"{[f'{s.dst} ({s.kind})' for s in others] + [f'event on {e.dst}' for e in system.events]}"])
+    for n, inst in system.instances.items():
+        md = infos[n].md
+        comp = ET.SubElement(elements, _q("ssd", "Component"), {"name": n, "source": f"resources/{inst.fmu.name}",
+                                                               "type": "application/x-fmu-sharedlibrary"})
+        conns = ET.SubElement(comp, _q("ssd", "Connectors"))
+        for v in md.modelVariables:
+            if v.causality not in ("input", "output", "parameter"):
+                continue
+            c = ET.SubElement(conns, _q("ssd", "Connector"), {"name": v.name, "kind": v.causality})
+            attrs = {"unit": v.unit} if v.unit else {}
+            if v.unit:
+                units.add(v.unit)
+            ET.SubElement(c, _q("ssc", {"Enumeration": "Integer"}.get(v.type, v.type)), attrs)
+        values = dict(inst.parameters)
+        values.update({k.split(".", 1)[1]: v for k, v in consts.items() if k.split(".", 1)[0] == n})
+        if values:
+            ps = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": n})
+            params = ET.SubElement(ps, _q("ssv", "Parameters"))
+            for k, val in values.items():
+                p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": k})
+                _typed(p, "ssv", infos[n].var(k), val)
+            ssvs[f"{n}.ssv"] = ps
+            pb = ET.SubElement(comp, _q("ssd", "ParameterBindings"))
+            ET.SubElement(pb, _q("ssd", "ParameterBinding"), {"source": f"resources/{n}.ssv"})
+        ann = ET.SubElement(ET.SubElement(comp, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                            {"type": "com.opensimulationplatform"})
+        ET.SubElement(ann, _q("osp", "StepSizeHint"), {"value": repr(system.step * inst.step_multiple)})
+    cons = ET.SubElement(sysel, _q("ssd", "Connections"))
+    for c in system.connections:
+        a, av = c.src.split(".", 1)
+        b, bv = c.dst.split(".", 1)
+        ce = ET.SubElement(cons, _q("ssd", "Connection"), {"startElement": a, "startConnector": av,
+                                                         "endElement": b, "endConnector": bv})
+        if c.factor != 1.0 or c.offset != 0.0:
+            ET.SubElement(ce, _q("ssc", "LinearTransformation"), {"factor": repr(c.factor), "offset": repr(c.offset)})
+    from fmu_build.slaves.base import UNITS
+    if units:
+        ue = ET.SubElement(root, _q("ssd", "Units"))
+        for u in sorted(units):
+            uu = ET.SubElement(ue, _q("ssc", "Unit"), {"name": u})
+            ET.SubElement(uu, _q("ssc", "BaseUnit"), {k: str(e) for k, e in UNITS.get(u, {}).items()})
+    ET.SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": repr(system.start_time),
+                                                        "stopTime": repr(system.stop_time)})
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
+        z.writestr("SystemStructure.ssd", ET.tostring(root, xml_declaration=True, encoding="UTF-8"))
+        for fn, ps in ssvs.items():
+            z.writestr(f"resources/{fn}", ET.tostring(ps, xml_declaration=True, encoding="UTF-8"))
+        for inst in {i.fmu.name: i for i in system.instances.values()}.values():
+            z.write(inst.fmu, f"resources/{inst.fmu.name}")
+    return out
+
+
+def _value(el):
+    for t in ("Real", "Integer", "Boolean", "String", "Enumeration"):
+        x = el.find(_q("ssv", t))
+        if x is not None:
+            v = x.get("value")
+            return float(v) if t == "Real" else int(v) if t in ("Integer", "Enumeration") else \
+                (v == "true") if t == "Boolean" else v
+    raise ValueError(f"parameter {el.get('name')!r} has no supported value type")
+
+
+def import_ssp(path, step=None, stop_time=None, output_interval=None):
+    """An SSP archive or unpacked folder -> System. Unsupported content is reported by name."""
+    path = Path(path)
+    if path.is_dir():
+        base = path
+    else:
+        base = Path(tempfile.mkdtemp(prefix="drillsim_ssp_"))
+        with zipfile.ZipFile(path) as z:
+            z.extractall(base)
+    ssd = base / "SystemStructure.ssd"
+    if not ssd.exists():
+        raise SystemError_([f"{path}: no SystemStructure.ssd"])
+    root = ET.parse(ssd).getroot()
+    P = []
+    sysel = root.find(_q("ssd", "System"))
+    if sysel is None:
+        raise SystemError_([f"{path}: no ssd:System"])
+    known_sys = {_q("ssd", t) for t in ("Elements", "Connections", "Annotations", "Connectors")}
+    for ch in sysel:
+        if ch.tag not in known_sys:
+            P.append(f"unsupported element in the system: {ch.tag.split('}')[-1]}")
+    hints = {}
+    insts = {}
+    for comp in sysel.find(_q("ssd", "Elements")) or []:
+        if comp.tag != _q("ssd", "Component"):
+            P.append(f"unsupported element {comp.tag.split('}')[-1]} {comp.get('name')!r} (only FMU components; "
+                     "nested systems are not supported)")
+            continue
+        n = comp.get("name")
+        src = base / comp.get("source", "")
+        params = {}
+        for ch in comp:
+            tag = ch.tag.split("}")[-1]
+            if tag == "ParameterBindings":
+                for pb in ch:
+                    if pb.find(_q("ssd", "ParameterMapping")) is not None:
+                        P.append(f"component {n}: ParameterMapping is not supported")
+                    if pb.get("prefix"):
+                        P.append(f"component {n}: ParameterBinding prefix is not supported")
+                    if pb.get("source"):
+                        ps = ET.parse(base / pb.get("source")).getroot()
+                    else:
+                        pv = pb.find(_q("ssd", "ParameterValues"))
+                        ps = pv.find(_q("ssv", "ParameterSet")) if pv is not None else None
+                    if ps is None:
+                        P.append(f"component {n}: a ParameterBinding without a source or inline values")
+                        continue
+                    for p in ps.find(_q("ssv", "Parameters")) or []:
+                        try:
+                            params[p.get("name")] = _value(p)
+                        except ValueError as e:
+                            P.append(f"component {n}: {e}")
+            elif tag == "Annotations":
+                for a in ch:
+                    h = a.find(_q("osp", "StepSizeHint"))
+                    if h is not None:
+                        hints[n] = float(h.get("value"))
+            elif tag not in ("Connectors",):
+                P.append(f"component {n}: unsupported element {tag}")
+        if not src.exists():
+            P.append(f"component {n}: FMU not found at {comp.get('source')}")
+            continue
+        insts[n] = Instance(n, src, 1, params)
+    conns = []
+    for c in sysel.find(_q("ssd", "Connections")) or []:
+        f, o = 1.0, 0.0
+        for tr in c:
+            tag = tr.tag.split("}")[-1]
+            if tag == "LinearTransformation":
+                f, o = float(tr.get("factor", 1.0)), float(tr.get("offset", 0.0))
+            else:
+                P.append(f"connection {c.get('startElement')}.{c.get('startConnector')} -> {c.get('endElement')}."
+                         f"{c.get('endConnector')}: unsupported transformation {tag}")
+        if c.get("startElement") is None or c.get("endElement") is None:
+            P.append("connections to the system's own connectors are not supported")
+            continue
+        conns.append(Connection(f"{c.get('startElement')}.{c.get('startConnector')}",
+                                f"{c.get('endElement')}.{c.get('endConnector')}", f, o))
+    de = root.find(_q("ssd", "DefaultExperiment"))
+    t0 = float(de.get("startTime", 0.0)) if de is not None else 0.0
+    t1 = stop_time or (float(de.get("stopTime")) if de is not None and de.get("stopTime") else None)
+    if t1 is None:
+        P.append("no stop time: give one (DefaultExperiment stopTime or --stop-time)")
+    h = step or (min(hints.values()) if hints else None)
+    if h is None:
+        P.append("no step size: give one (osp:StepSizeHint or --step)")
+    if P:
+        raise SystemError_(P, source=str(path))
+    for n, hv in hints.items():
+        if n in insts:
+            m = round(hv / h)
+            insts[n].step_multiple = max(1, m)
+    # parameters that are inputs become constant signals so connections can still override nothing twice
+    sigs = []
+    for n, inst in insts.items():
+        md = read_model_description(str(inst.fmu))
+        causal = {v.name: v.causality for v in md.modelVariables}
+        for k in [k for k in inst.parameters if causal.get(k) == "input"]:
+            sigs.append(Signal(f"{n}.{k}", "constant", {"value": inst.parameters.pop(k)}))
+    return System(insts, conns, sigs, [], None, "jacobi", h, t1, output_interval or h, start_time=t0)

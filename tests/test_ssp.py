@@ -1,0 +1,96 @@
+"""SSP: export a scenario, import it back, run it in ecos; unsupported content is reported by name."""
+import subprocess
+import sys
+import zipfile
+
+import numpy as np
+import pytest
+
+from cosim.master import run
+from cosim.results import CsvWriter, read_csv
+from cosim.runner import system_for
+from cosim.scenario import load
+from cosim.ssp import export_ssp, import_ssp
+from cosim.system import Event, SystemError_
+
+
+@pytest.fixture(scope="module")
+def fmudir(tmp_path_factory):
+    from fmu_build.build import build_all
+    d = tmp_path_factory.mktemp("fmus")
+    build_all(d)
+    return d
+
+
+@pytest.fixture(scope="module")
+def exported(fmudir, tmp_path_factory):
+    d = tmp_path_factory.mktemp("ssp")
+    sc = load("bit_torque_15s")
+    s = system_for(sc, algorithm="jacobi", build_dir=fmudir)
+    s.stop_time = 20.0
+    ssp = export_ssp(s, d / "bit_torque_15s.ssp", name="bit_torque_15s")
+    direct = d / "direct.csv"
+    assert run(s, writers=[CsvWriter(direct)]).success
+    return ssp, read_csv(direct), d
+
+
+def test_archive_layout(exported):
+    ssp, _, _ = exported
+    with zipfile.ZipFile(ssp) as z:
+        names = z.namelist()
+        ssd = z.read("SystemStructure.ssd").decode()
+    assert {"SystemStructure.ssd", "resources/rig.ssv", "resources/bit.ssv", "resources/DrillingRig.fmu",
+            "resources/BitTorqueController.fmu"} <= set(names)
+    for part in ("ssd:Connection", "ssd:ParameterBinding", "osp:StepSizeHint", 'unit="rad/s"', "ssd:DefaultExperiment",
+                 "ssd:Units"):
+        assert part in ssd, part
+
+
+def test_import_runs_the_same_system(exported, tmp_path):
+    ssp, direct, _ = exported
+    s = import_ssp(ssp, stop_time=20.0)
+    s.record = [k for k in direct if k != "time"]
+    out = tmp_path / "imported.csv"
+    r = run(s, writers=[CsvWriter(out)])
+    assert r.success, r.message
+    got = read_csv(out)
+    for k in direct:
+        np.testing.assert_array_equal(got[k], direct[k], err_msg=k)
+
+
+def test_ecos_runs_our_ssp_and_agrees(exported):
+    """ecos (C++ master, in-process through ecospy) on the exported SSP vs our master, Jacobi, same step."""
+    ssp, direct, d = exported
+    out = d / "ecos.csv"
+    p = subprocess.run([sys.executable, "-m", "cosim.ecos_run", str(ssp), "0.01", "20", str(out),
+                        "rig::w_bit", "rig::w_td", "rig::tau_td", "bit::tau"], capture_output=True, text=True,
+                       timeout=600)
+    assert out.exists() and p.returncode == 0, p.stdout[-1500:] + p.stderr[-1500:]
+    e = read_csv(out)
+    for k in ("rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau"):
+        scale = max(np.max(np.abs(direct[k])), 1e-12)
+        assert np.max(np.abs(e[k] - direct[k])) <= 1e-9 * scale, k
+
+
+def test_unsupported_content_reported_by_name(exported, tmp_path):
+    ssp, _, _ = exported
+    d = tmp_path / "unpacked"
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(d)
+    ssd = (d / "SystemStructure.ssd").read_text()
+    ssd = ssd.replace("<ssd:Connections>", '<ssd:SignalDictionaries /><ssd:Connections>', 1)
+    ssd = ssd.replace('<ssd:Connection startElement="rig" startConnector="w_bit" endElement="bit" endConnector="w_bit" />',
+                      '<ssd:Connection startElement="rig" startConnector="w_bit" endElement="bit" endConnector="w_bit">'
+                      '<ssc:BooleanMappingTransformation /></ssd:Connection>')
+    (d / "SystemStructure.ssd").write_text(ssd)
+    with pytest.raises(SystemError_) as e:
+        import_ssp(d)
+    msg = str(e.value)
+    assert "SignalDictionaries" in msg and "BooleanMappingTransformation" in msg
+
+
+def test_export_refuses_what_ssp_cannot_hold(fmudir, tmp_path):
+    s = system_for(load("baseline"), build_dir=fmudir)
+    s.events = [Event(5.0, "bit.level", 0.1)]
+    with pytest.raises(SystemError_, match="event on bit.level"):
+        export_ssp(s, tmp_path / "x.ssp")
