@@ -100,7 +100,7 @@ def libcosim(d, n):
     log_output_level(CosimLogLevel.ERROR)
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimSlave import CosimLocalSlave
-    ex = CosimExecution.from_step_size(step_size=H)
+    ex = CosimExecution.from_step_size(step_size=int(round(H * 1e9)))   # libcosimpy takes nanoseconds
     ip = ex.add_local_slave(CosimLocalSlave(fmu_path=str(d / "SpeedController.fmu"), instance_name="pi"))
     im = ex.add_local_slave(CosimLocalSlave(fmu_path=str(d / "DCMotor.fmu"), instance_name="m"))
     vr = {(s, v.name.decode()): v.reference for s in (ip, im) for v in ex.slave_variables(s)}
@@ -108,7 +108,7 @@ def libcosim(d, n):
     ex.connect_real_variables(im, vr[(im, "i")], ip, vr[(ip, "u_m")])
     ex.real_initial_value(ip, vr[(ip, "u_s")], 2.0)
     t0 = time.perf_counter()
-    ex.simulate_until(target_time=n * H)
+    ex.simulate_until(target_time=int(round(n * H * 1e9)))
     return time.perf_counter() - t0
 
 

@@ -94,3 +94,19 @@ def test_export_refuses_what_ssp_cannot_hold(fmudir, tmp_path):
     s.events = [Event(5.0, "bit.level", 0.1)]
     with pytest.raises(SystemError_, match="event on bit.level"):
         export_ssp(s, tmp_path / "x.ssp")
+
+
+def test_libcosim_runs_our_ssp_and_agrees(exported):
+    """libcosim (OSP, through libcosimpy) on the exported SSP vs our master, Jacobi, same step: 1e-9 relative."""
+    ssp, direct, d = exported
+    out = d / "libcosim.csv"
+    p = subprocess.run([sys.executable, "-m", "cosim.libcosim_run", str(ssp), "0.01", "20", str(out),
+                        "rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau"], capture_output=True, text=True,
+                       timeout=600)
+    assert out.exists() and p.returncode == 0, p.stdout[-1500:] + p.stderr[-1500:]
+    e = read_csv(out)
+    n = e["time"].size
+    np.testing.assert_allclose(e["time"], direct["time"][1:n + 1], rtol=1e-12)
+    for k in ("rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau"):
+        scale = max(np.max(np.abs(direct[k])), 1e-12)
+        assert np.max(np.abs(e[k] - direct[k][1:n + 1])) <= 1e-9 * scale, k
