@@ -110,7 +110,7 @@ def _cmd_export_ssp(a):
     sc = load(a.scenario)
     ensure_fmus(a.build_dir)
     s = system_for(sc, layout=a.layout, step=a.step, build_dir=a.build_dir)
-    print(f"wrote {export_ssp(s, a.out, name=sc.name)}")
+    print(f"wrote {export_ssp(s, a.out, name=sc.name, proxyfmu=a.proxyfmu)}")
     return 0
 
 
@@ -190,6 +190,7 @@ def main(argv=None):
     p.add_argument("--layout", default=None, choices=("rig", "rig_pi", "components"))
     p.add_argument("--step", type=float, default=None)
     p.add_argument("--build-dir", default="build/fmus")
+    p.add_argument("--proxyfmu", action="store_true", help="sources as proxyfmu:// (ecos: one process per instance)")
     p.set_defaults(fn=_cmd_export_ssp)
     p = sub.add_parser("list", help="list the shipped scenarios")
     p.set_defaults(fn=_cmd_list)

@@ -48,8 +48,11 @@ def _typed(parent, ns, v, value):
     ET.SubElement(parent, _q(ns, t), {"value": repr(float(value)) if t == "Real" else str(value)})
 
 
-def export_ssp(system: System, out, name="system"):
-    """Write ``system`` (validated) as an SSP archive at ``out``; return the path."""
+def export_ssp(system: System, out, name="system", proxyfmu=False):
+    """Write ``system`` (validated) as an SSP archive at ``out``; return the path.
+
+    ``proxyfmu``: component sources as ``proxyfmu://localhost?file=resources/X.fmu``, which ecos runs one process
+    per instance (process isolation); our importer reads them as the plain files."""
     system.validate()
     out = Path(out)
     infos = system._infos
@@ -65,7 +68,10 @@ def export_ssp(system: System, out, name="system"):
                             f"{[f'{s.dst} ({s.kind})' for s in others] + [f'event on {e.dst}' for e in system.events]}"])
     for n, inst in system.instances.items():
         md = infos[n].md
-        comp = ET.SubElement(elements, _q("ssd", "Component"), {"name": n, "source": f"resources/{inst.fmu.name}",
+        src = f"resources/{inst.fmu.name}"
+        if proxyfmu:
+            src = f"proxyfmu://localhost?file={src}"
+        comp = ET.SubElement(elements, _q("ssd", "Component"), {"name": n, "source": src,
                                                                "type": "application/x-fmu-sharedlibrary"})
         conns = ET.SubElement(comp, _q("ssd", "Connectors"))
         for v in md.modelVariables:
@@ -155,7 +161,11 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
                      "nested systems are not supported)")
             continue
         n = comp.get("name")
-        src = base / comp.get("source", "")
+        source = comp.get("source", "")
+        if source.startswith("proxyfmu://"):          # ecos' process isolation: the file is the same FMU
+            from urllib.parse import parse_qs, urlparse
+            source = parse_qs(urlparse(source).query).get("file", [""])[0]
+        src = base / source
         params = {}
         for ch in comp:
             tag = ch.tag.split("}")[-1]

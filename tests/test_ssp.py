@@ -110,3 +110,35 @@ def test_libcosim_runs_our_ssp_and_agrees(exported):
     for k in ("rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau"):
         scale = max(np.max(np.abs(direct[k])), 1e-12)
         assert np.max(np.abs(e[k] - direct[k][1:n + 1])) <= 1e-9 * scale, k
+
+
+@pytest.mark.parametrize("proxy", [False, True], ids=["in-process", "proxyfmu"])
+def test_ecos_cli_cpp_host_runs_our_ssp(fmudir, exported, tmp_path, proxy):
+    """The ecos command-line tool (a C++ host) with the environment of `drillsim host-env`; with proxyfmu://
+    sources it runs each instance in its own process."""
+    import csv
+    import importlib.util
+    import os
+    import stat
+    from pathlib import Path
+    from cosim.hostenv import host_env
+    _, direct, _ = exported
+    sc = load("bit_torque_15s")
+    s = system_for(sc, algorithm="jacobi", build_dir=fmudir)
+    s.stop_time = 20.0
+    ssp = export_ssp(s, tmp_path / "p.ssp", name="p", proxyfmu=proxy)
+    bindir = Path(importlib.util.find_spec("ecospy").origin).parent / "binaries"
+    for b in ("ecos", "proxyfmu"):
+        (bindir / b).chmod((bindir / b).stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+    env = dict(os.environ)
+    env.update(host_env(extra_ld_paths=[Path(sys.prefix) / "lib"]))
+    r = subprocess.run([str(bindir / "ecos"), "simulate", "--path", str(ssp), "--stopTime", "20", "--stepSize", "0.01",
+                        "--noParallel"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    if proxy:
+        assert "External process for instance 'rig' returned with status 0" in r.stdout + r.stderr
+    rows = list(csv.reader(open(tmp_path / "p.csv")))
+    head = [h.strip().split("[")[0].replace("::", ".") for h in rows[0]]
+    wb = np.array([float(x[head.index("rig.w_bit")]) for x in rows[1:]])
+    n = wb.size
+    assert np.max(np.abs(wb - direct["rig.w_bit"][:n])) < 1e-5      # ecos' CSV prints 6 decimals
