@@ -103,14 +103,8 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
     if sc.system is None:
         ensure_fmus(build_dir, log)
     system = system_for(sc, layout, algorithm, step, build_dir, step_multiples)
-    out = Path(out)
-    stem = out / sc.name
-    csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")
-    bar = _Progress() if progress else None
-    r = run(system, writers=[res.CsvWriter(csv_path), res.MatWriter(mat_path)], progress=bar)
-    if bar:
-        bar.done()
-    r.outputs = {"csv": csv_path, "mat": mat_path}
+    stem = Path(out) / sc.name
+    r, csv_path = _run_to_files(system, stem, progress)
     summary = summarize(csv_path, sc, r, system)
     r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
     if plots:
@@ -121,18 +115,24 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
     return r, summary
 
 
-def _run_ssp(path, out, step, algorithm, plots, progress):
-    from .ssp import import_ssp
-    system = import_ssp(path, step=step)
-    if algorithm:
-        system.algorithm = algorithm
-    stem = Path(out) / path.stem
+def _run_to_files(system, stem, progress):
+    """Run with the CSV and MAT writers (and the progress bar); return (result, csv path)."""
     csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")
     bar = _Progress() if progress else None
     r = run(system, writers=[res.CsvWriter(csv_path), res.MatWriter(mat_path)], progress=bar)
     if bar:
         bar.done()
     r.outputs = {"csv": csv_path, "mat": mat_path}
+    return r, csv_path
+
+
+def _run_ssp(path, out, step, algorithm, plots, progress):
+    from .ssp import import_ssp
+    system = import_ssp(path, step=step)
+    if algorithm:
+        system.algorithm = algorithm
+    stem = Path(out) / path.stem
+    r, csv_path = _run_to_files(system, stem, progress)
     summary = {"ssp": str(path), "success": r.success, "message": r.message, "t_end": r.t_end, "steps": r.steps,
                "wall_s": round(r.wall_s, 3), "algorithm": system.algorithm, "step": system.step,
                "real_time_factor": (r.t_end - system.start_time) / r.wall_s if r.wall_s else None}

@@ -9,7 +9,7 @@ unstable at any practical communication step.
 """
 from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD
 from fmu_build.slaves.base import V
-from fmu_build.slaves.plant import FRICTION, P, STRUCT, PlantSlave, plant_parameters, state_output
+from fmu_build.slaves.plant import FRICTION, P, STRUCT, PlantSlave, kinematic_outputs, plant_parameters
 
 
 class DrillString(PlantSlave):
@@ -20,13 +20,7 @@ class DrillString(PlantSlave):
         V("tau_td", "input", 0.0, "N.m", "torque on the top DOF (top-drive motor air-gap torque)"),
         V("tau_bm", "input", 0.0, "N.m", "torque on J1 from the J1 motor, positive accelerates the bit"),
         V("N_f", "input", float(P.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
-        state_output("phi_td", "rad", "top-drive angle"),
-        state_output("phi_bit", "rad", "bit (J1) angle"),
-        state_output("w_td", "rad/s", "top-drive angular speed"),
-        state_output("w_bit", "rad/s", "bit (J1) angular speed"),
-        state_output("twist", "rad", "string twist phi_td - phi_bit"),
-        state_output("tau_fric", "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
-        state_output("stuck", "", "true while |w_bit| < 10 w_th (the bit sticks)"),
+        *kinematic_outputs(),
         *plant_parameters(STRUCT + FRICTION),
     )
 

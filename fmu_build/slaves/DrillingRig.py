@@ -12,7 +12,8 @@ sampled speed loop with the paper's gains needs a communication step <= 1 ms (do
 """
 from fmu_build.physics.integrator import U_TAU_EXT, U_V_BM, U_V_TD, U_W_REF
 from fmu_build.slaves.base import V
-from fmu_build.slaves.plant import FRICTION, MOTOR, P, STRUCT, PlantSlave, plant_parameters, state_output
+from fmu_build.slaves.plant import (FRICTION, MOTOR, P, STRUCT, PlantSlave, kinematic_outputs, plant_parameters,
+                                    state_output)
 
 
 class DrillingRig(PlantSlave):
@@ -25,17 +26,11 @@ class DrillingRig(PlantSlave):
         V("tau_ext", "input", 0.0, "N.m", "ideal external torque on J1, positive accelerates the bit"),
         V("N_f", "input", float(P.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
         V("w_ref", "input", float(P.w_ref), "rad/s", "top-drive speed set-point (speed_loop true)"),
-        state_output("phi_td", "rad", "top-drive angle"),
-        state_output("phi_bit", "rad", "bit (J1) angle"),
-        state_output("w_td", "rad/s", "top-drive angular speed"),
-        state_output("w_bit", "rad/s", "bit (J1) angular speed"),
-        state_output("twist", "rad", "string twist phi_td - phi_bit"),
+        *kinematic_outputs(),
         state_output("i_td", "A", "top-drive armature current"),
         state_output("i_bm", "A", "J1 motor armature current"),
         state_output("tau_td", "N.m", "top-drive motor torque k_t i_td"),
         state_output("tau_bm", "N.m", "torque of the J1 motor on J1 (k_t i_bm + tau_ext)"),
-        state_output("tau_fric", "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
-        state_output("stuck", "", "true while |w_bit| < 10 w_th (the bit sticks)"),
         *plant_parameters(STRUCT + MOTOR + FRICTION),
         V("bm_model", "parameter", P.bm_model, "", "J1 motor: 'dc' (DC motor driven by v_bm) or 'ideal' "
           "(none; use tau_ext)", rule=("in", ("dc", "ideal"))),

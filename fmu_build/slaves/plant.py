@@ -54,6 +54,17 @@ def state_output(name, unit, description):
              extra={"getter": "state_output", "arg": name})
 
 
+def kinematic_outputs():
+    """The outputs both plant FMUs have: both ends' angles and speeds, twist, friction torque, stuck flag."""
+    return [state_output("phi_td", "rad", "top-drive angle"),
+            state_output("phi_bit", "rad", "bit (J1) angle"),
+            state_output("w_td", "rad/s", "top-drive angular speed"),
+            state_output("w_bit", "rad/s", "bit (J1) angular speed"),
+            state_output("twist", "rad", "string twist phi_td - phi_bit"),
+            state_output("tau_fric", "N.m", "bit-rock friction torque T_r (acts on J1 as -tau_fric)"),
+            state_output("stuck", "", "true while |w_bit| < 10 w_th (the bit sticks)")]
+
+
 class PlantSlave(SlaveBase):
     """A slave around :class:`Stepper`. Subclasses give ``PARAMS`` (RigParams names), ``rig_params()``,
     ``stepper_options()`` and ``apply_inputs(stepper)``; outputs are read from the stepper's state on request."""
