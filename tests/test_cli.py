@@ -1,0 +1,48 @@
+"""The drillsim command line as a user meets it: messages, exit codes, files."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+DRILLSIM = [sys.executable, "-c", "from cosim.cli import entry; entry()"]
+
+
+def drillsim(*args, cwd=None):
+    return subprocess.run(DRILLSIM + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+def test_list_shows_scenarios_and_fmus():
+    r = drillsim("list")
+    assert r.returncode == 0
+    assert "bit_torque_15s" in r.stdout and "DrillingRig" in r.stdout
+
+
+def test_unknown_scenario_is_a_clear_error():
+    r = drillsim("run", "no_such_scenario")
+    assert r.returncode == 2
+    assert "no_such_scenario" in r.stderr and "baseline" in r.stderr      # names the valid ones
+
+
+def test_bad_multiple_is_a_clear_error():
+    r = drillsim("run", "baseline", "--multiple", "bit=x")
+    assert r.returncode == 2 and "INSTANCE=M" in r.stderr
+
+
+def test_run_then_plot_without_rerunning(tmp_path):
+    r = drillsim("run", "bit_torque_14s", "--out", str(tmp_path), "--no-plot")
+    assert r.returncode == 0, r.stderr
+    assert "severity" in r.stdout and "wrote" in r.stdout
+    csv = tmp_path / "bit_torque_14s.csv"
+    p = drillsim("plot", str(csv))
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "bit_torque_14s_speed.png").stat().st_size > 10_000
+    assert (tmp_path / "bit_torque_14s_torque.png").exists()
+
+
+def test_failing_run_exits_nonzero_with_the_reason(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(Path(__file__).parents[1].joinpath("cosim", "scenarios", "baseline.toml").read_text()
+                   .replace('name = "baseline"', 'name = "bad"') + '\n[parameters]\nJ_bit = -1.0\n')
+    r = drillsim("run", str(bad), "--out", str(tmp_path))
+    assert r.returncode == 2 and "J_bit must be > 0" in r.stderr
