@@ -40,41 +40,51 @@ class SampaioWeber:
             return -self.c_v * (tau_brk - tau_c) * math.exp(-self.c_v * abs(w)) + self.f
         return (self.f * self.w_th + tau_c + (tau_brk - tau_c) * math.exp(-self.c_v * self.w_th)) / self.w_th
 
-    def solve(self, a, g, tau_brk, tau_c):
+    def solve(self, a, g, tau_brk, tau_c, guess=None):
         """Solve w + g T_r(w) = a for w; return (w, T_r(w)).
 
-        The linear branch is solved in closed form; the slip branch by safeguarded Newton (:meth:`solve_slip`).
+        The linear branch is solved in closed form; the slip branch by safeguarded Newton (:meth:`solve_slip`),
+        started from ``guess`` (e.g. the speed at the start of the step) when given.
         """
         s_lin = self.slope(0.0, tau_brk, tau_c)
         w_lin = a / (1 + g * s_lin)
         if abs(w_lin) < self.w_th:
             return w_lin, s_lin * w_lin
-        return self.solve_slip(a, g, tau_brk, tau_c)
+        return self.solve_slip(a, g, tau_brk, tau_c, guess)
 
-    def solve_slip(self, a, g, tau_brk, tau_c):
+    def solve_slip(self, a, g, tau_brk, tau_c, guess=None):
         """Solve w + g T_r(w) = a on the slip branch |w| >= w_th (the caller ensures F(w_th) <= |a|).
 
-        Newton's method kept inside a bisection bracket [w_th, |a|], so it converges for any step size.
+        Newton's method kept inside a bisection bracket [w_th, |a|], so it converges for any step size; it stops
+        when the residual is at round-off (|F| <= 4 eps (|a| + 1)) or the bracket has closed.
         """
         sgn = 1.0 if a > 0 else -1.0
         aa = abs(a)
         lo, hi = self.w_th, max(aa, self.w_th)
-        w = min(max(aa - g * (tau_c + self.f * aa), lo), hi)
+        if guess is not None and guess * sgn > 0:
+            w = min(max(abs(guess), lo), hi)
+        else:
+            w = min(max(aa - g * (tau_c + self.f * aa), lo), hi)
+        c_v, f, drop = self.c_v, self.f, tau_brk - tau_c
+        tol = 4 * 2.2e-16 * (aa + 1.0)
         for _ in range(100):
-            F = w + g * self.torque(w, tau_brk, tau_c) - aa
+            e = drop * math.exp(-c_v * w)
+            F = w + g * (tau_c + e + f * w) - aa
+            if abs(F) <= tol:
+                break
             if F > 0:
                 hi = w
             else:
                 lo = w
-            dF = 1 + g * self.slope(w, tau_brk, tau_c)
+            dF = 1 + g * (f - c_v * e)
             w_new = w - F / dF if dF > 0 else 0.5 * (lo + hi)
             if not (lo < w_new < hi):
                 w_new = 0.5 * (lo + hi)
-            done = abs(w_new - w) <= 1e-15 * max(1.0, w) or hi - lo <= 1e-15 * max(1.0, hi)
-            w = w_new
-            if done:
+            if hi - lo <= 1e-15 * max(1.0, hi):
+                w = w_new
                 break
-        return sgn * w, sgn * self.torque(w, tau_brk, tau_c)
+            w = w_new
+        return sgn * w, sgn * (tau_c + drop * math.exp(-c_v * w) + f * w)
 
 
 class Karnopp:
@@ -97,10 +107,10 @@ class Karnopp:
     def slope(self, w, tau_brk, tau_c):
         return self.slip.slope(w, tau_brk, tau_c) if abs(w) >= self.w_th else 0.0
 
-    def solve(self, a, g, tau_brk, tau_c):
+    def solve(self, a, g, tau_brk, tau_c, guess=None):
         if abs(a) <= g * tau_brk:
             return 0.0, a / g
-        return self.slip.solve_slip(a, g, tau_brk, tau_c)
+        return self.slip.solve_slip(a, g, tau_brk, tau_c, guess)
 
 
 FRICTION_LAWS = {c.name: c for c in (SampaioWeber, Karnopp)}

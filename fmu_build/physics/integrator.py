@@ -232,13 +232,13 @@ class Stepper:
             if trap and (w0 > wth or w0 < -wth):
                 # slip at the start: first-order hold of the friction torque (trapezoidal, 2nd order), kept
                 # only if the bit is still slipping the same way at the end of the step
-                w1, tr1 = solve(a - (gfw - grw) * tr, grw, tau_brk, tau_c)
+                w1, tr1 = solve(a - (gfw - grw) * tr, grw, tau_brk, tau_c, w0)
                 if (w1 > wth and w0 > 0) or (w1 < -wth and w0 < 0):
                     xp -= gfr * tr + gr * tr1
                     x, tr = xp, tr1
                     continue
             # stick or a stick/slip transition in the step: backward Euler (L-stable on Eq. 8's branch)
-            _, tr = solve(a, gfw, tau_brk, tau_c)
+            _, tr = solve(a, gfw, tau_brk, tau_c, w0)
             xp -= gf * tr
             x = xp
         self.x = x
