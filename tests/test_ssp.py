@@ -142,3 +142,29 @@ def test_ecos_cli_cpp_host_runs_our_ssp(fmudir, exported, tmp_path, proxy):
     wb = np.array([float(x[head.index("rig.w_bit")]) for x in rows[1:]])
     n = wb.size
     assert np.max(np.abs(wb - direct["rig.w_bit"][:n])) < 1e-5      # ecos' CSV prints 6 decimals
+
+
+def test_multi_rate_phase_libcosim_same_ecos_one_macro_step_early(fmudir, tmp_path):
+    """Bit controller at 10x the base step. libcosim shows a slow instance's outputs at the end of its step,
+    like our master (agreement to 1e-9); ecos shows them right after it stepped, one macro step early: the
+    J1 torque appears at 14.91 s instead of 15.0 s (documented in the README)."""
+    sc = load("bit_torque_15s")
+    s = system_for(sc, algorithm="jacobi", step=0.01, build_dir=fmudir, step_multiples={"bit": 10})
+    s.stop_time = 16.0
+    ssp = export_ssp(s, tmp_path / "mr.ssp", name="mr")
+    ours = tmp_path / "ours.csv"
+    assert run(s, writers=[CsvWriter(ours)]).success
+    a = read_csv(ours)
+    res = {}
+    for tool, sep in (("libcosim_run", "."), ("ecos_run", "::")):
+        out = tmp_path / f"{tool}.csv"
+        p = subprocess.run([sys.executable, "-m", f"cosim.{tool}", str(ssp), "0.01", "16", str(out), f"rig{sep}w_bit",
+                            f"bit{sep}tau"], capture_output=True, text=True, timeout=600)
+        assert out.exists(), p.stderr[-1500:]
+        res[tool] = read_csv(out)
+    lc = res["libcosim_run"]
+    n = lc["time"].size
+    assert np.max(np.abs(lc["rig.w_bit"] - a["rig.w_bit"][1:n + 1])) <= 1e-9 * np.max(np.abs(a["rig.w_bit"]))
+    on = {k: v["time"][np.argmax(v["bit.tau"] > 0)] for k, v in res.items()}
+    assert on["libcosim_run"] == pytest.approx(15.0) and a["time"][np.argmax(a["bit.tau"] > 0)] == pytest.approx(15.0)
+    assert on["ecos_run"] == pytest.approx(14.91)
