@@ -311,6 +311,40 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
                                          any(pos[a] >= i or slots[a].m > 1 or slots[a].gs_refresh
                                              for a in srcs))
         t_prog = t_wall0
+        fast = gs and not ev_steps and all(sl.m == 1 and not sl.gs_refresh and sl.plain for sl in seq)
+        if fast:
+            # the common case (single rate, Gauss-Seidel, no time events, inputs only from connections):
+            # the same pass as below with everything bound to locals
+            plan = [(sl, sl.c_set, sl.c_step, sl.c_get, sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val,
+                     sl.pick if sl.n_in else None, sl.c_out_vr, sl.n_out, sl.c_out_val, sl.out_start, sl.out_end)
+                    for sl in seq]
+            for k in range(n_steps):
+                t = t0 + k * h
+                for sl, cset, cstep, cget, comp, ivr, nin, ival, pick, ovr, nout, oval, a, b in plan:
+                    cur[0] = sl
+                    if nin:
+                        ival[:] = pick(values)
+                        st = cset(comp, ivr, nin, ival)
+                        if st > 1:
+                            raise FMICallException("fmi2SetReal", st)
+                    st = cstep(comp, t, h, 1)
+                    if st > 1:
+                        raise FMICallException("fmi2DoStep", st)
+                    if nout:
+                        st = cget(comp, ovr, nout, oval)
+                        if st > 1:
+                            raise FMICallException("fmi2GetReal", st)
+                        values[a:b] = oval[:]
+                res.t_end = t0 + (k + 1) * h
+                res.steps = k + 1
+                if (k + 1) % every == 0:
+                    record(res.t_end, k + 1)
+                if progress is not None and (k & 255) == 0:
+                    now = _time.perf_counter()
+                    if now - t_prog > 0.2:
+                        progress(res.t_end, system.stop_time, now - t_wall0)
+                        t_prog = now
+            n_steps = 0                       # done: skip the general loop
         for k in range(n_steps):
             t = t0 + k * h
             t1 = t0 + (k + 1) * h
@@ -371,8 +405,9 @@ def run(system: System, writers=(), progress=None, log=None) -> RunResult:
         res.error = e
         res.message = str(e)
     except FMICallException as e:
-        # raised by FMPy's wrapper of a call in the loop: cur[0] is the instance that was called
+        # raised by a call in the loop: cur[0] is the instance that was called, at the start of step res.steps
         inst = cur[0].inst
+        inst.time = t0 + res.steps * h
         res.error = FmuError(inst.name, e.function, inst.time, STATUS[e.status] if 0 <= e.status < 6 else e.status,
                              inst.log)
         res.message = str(res.error)
