@@ -33,7 +33,7 @@ from cosim.master import run  # noqa: E402
 from cosim.results import CsvWriter  # noqa: E402
 from cosim.runner import system_for  # noqa: E402
 from cosim.scenario import load  # noqa: E402
-from cosim.system import Connection, Instance as SysInst, Signal, System  # noqa: E402
+from cosim.system import Component as SysInst, Connection, Signal, System  # noqa: E402
 
 H = 1e-3
 

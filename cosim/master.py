@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from fmpy.fmi1 import FMICallException
 
 from .fmi import STATUS, FmuError, Instance
-from .system import System, SystemError_
+from .system import System, SystemConfigError
 
 __all__ = ["run", "RunResult", "order_instances"]
 
@@ -41,7 +41,7 @@ class RunResult:
 
 
 def order_instances(system: System):
-    """Topological order of the instances by feedthrough connections; SystemError_ on an algebraic loop."""
+    """Topological order of the instances by feedthrough connections; SystemConfigError on an algebraic loop."""
     infos = system._infos
     feeds = {}
     for n, info in infos.items():
@@ -65,7 +65,7 @@ def order_instances(system: System):
         if state.get(n) == 1:
             cyc = stack[stack.index(n):]          # ends with n again: the loop closed
             vars_ = [v for x, y in zip(cyc, cyc[1:]) for v in why[(x, y)]]
-            raise SystemError_([f"algebraic loop through instances {' -> '.join(cyc)}: connections {vars_} "
+            raise SystemConfigError([f"algebraic loop through instances {' -> '.join(cyc)}: connections {vars_} "
                                 "each feed an output directly (declared output dependencies)"])
         state[n] = 1
         for m in sorted(edges[n]):

@@ -20,7 +20,7 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from .system import Connection, Instance, Signal, System, SystemError_
+from .system import Component, Connection, Signal, System, SystemConfigError
 
 __all__ = ["export_ssp", "import_ssp", "SUPPORTED"]
 
@@ -64,7 +64,7 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
     consts = {s.dst: s.args["value"] for s in system.signals if s.kind == "constant"}
     others = [s for s in system.signals if s.kind != "constant"]
     if others or system.events:
-        raise SystemError_([f"SSP export supports constant input signals only; not exportable: "
+        raise SystemConfigError([f"SSP export supports constant input signals only; not exportable: "
                             f"{[f'{s.dst} ({s.kind})' for s in others] + [f'event on {e.dst}' for e in system.events]}"])
     for n, inst in system.instances.items():
         md = infos[n].md
@@ -143,12 +143,12 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
             z.extractall(base)
     ssd = base / "SystemStructure.ssd"
     if not ssd.exists():
-        raise SystemError_([f"{path}: no SystemStructure.ssd"])
+        raise SystemConfigError([f"{path}: no SystemStructure.ssd"])
     root = ET.parse(ssd).getroot()
     P = []
     sysel = root.find(_q("ssd", "System"))
     if sysel is None:
-        raise SystemError_([f"{path}: no ssd:System"])
+        raise SystemConfigError([f"{path}: no ssd:System"])
     known_sys = {_q("ssd", t) for t in ("Elements", "Connections", "Annotations", "Connectors")}
     for ch in sysel:
         if ch.tag not in known_sys:
@@ -198,7 +198,7 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
         if not src.exists():
             P.append(f"component {n}: FMU not found at {comp.get('source')}")
             continue
-        insts[n] = Instance(n, src, 1, params)
+        insts[n] = Component(n, src, 1, params)
     conns = []
     for c in sysel.find(_q("ssd", "Connections")) or []:
         f, o = 1.0, 0.0
@@ -223,7 +223,7 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
     if h is None:
         P.append("no step size: give one (osp:StepSizeHint or --step)")
     if P:
-        raise SystemError_(P, source=str(path))
+        raise SystemConfigError(P, source=str(path))
     for n, hv in hints.items():
         if n in insts:
             m = round(hv / h)

@@ -40,14 +40,14 @@ from fmu_build.build import DEFAULT_DIR, FMU_NAMES
 
 from .fmi import load_fmu
 
-__all__ = ["System", "Connection", "Signal", "Event", "SystemError_", "parse_system", "from_scenario", "LAYOUTS",
+__all__ = ["System", "Component", "Connection", "Signal", "Event", "SystemConfigError", "parse_system", "from_scenario", "LAYOUTS",
            "fmu_path"]
 
 LAYOUTS = ("rig", "rig_pi", "components")
 ALGORITHMS = ("jacobi", "gauss-seidel")
 
 
-class SystemError_(ValueError):
+class SystemConfigError(ValueError):
     """A system breaks one or more rules; ``problems`` lists each one."""
 
     def __init__(self, problems, source="system"):
@@ -95,7 +95,8 @@ class Event:
 
 
 @dataclass
-class Instance:
+class Component:
+    """One FMU instance of a system: its name, FMU file, step multiple and parameter (or input) values."""
     name: str
     fmu: Path
     step_multiple: int = 1
@@ -117,7 +118,7 @@ class System:
     bit_windows: list = field(default_factory=list)   # for plots: where the J1 torque was commanded on
 
     def validate(self):
-        """Check everything against the model descriptions; raise SystemError_ listing every problem."""
+        """Check everything against the model descriptions; raise SystemConfigError listing every problem."""
         P = []
         if self.algorithm not in ALGORITHMS:
             P.append(f"algorithm must be one of {list(ALGORITHMS)}, got {self.algorithm!r}")
@@ -194,7 +195,7 @@ class System:
         for r in self.record or []:
             ref(r, ("output", "input", "parameter", "local"), "record")
         if P:
-            raise SystemError_(P)
+            raise SystemConfigError(P)
         self._infos = infos
         return self
 
@@ -231,7 +232,7 @@ def parse_system(d: dict, stop_time, step, output_interval, build_dir=DEFAULT_DI
         if "fmu" not in spec:
             P.append(f"[system.instances.{n}] needs fmu = <name of ours or path>")
             continue
-        insts[n] = Instance(n, fmu_path(spec["fmu"], build_dir), spec.get("step_multiple", 1),
+        insts[n] = Component(n, fmu_path(spec["fmu"], build_dir), spec.get("step_multiple", 1),
                             dict(spec.get("parameters", {})))
     if not insts:
         P.append("[system] needs at least one instance")
@@ -270,7 +271,7 @@ def parse_system(d: dict, stop_time, step, output_interval, build_dir=DEFAULT_DI
         evs.append(Event(float(e["time"]), e["set"], e["value"]))
     rec = (d.get("record") or {}).get("signals")
     if P:
-        raise SystemError_(P)
+        raise SystemConfigError(P)
     return System(insts, conns, sigs, evs, rec, d.get("algorithm", "gauss-seidel"), step, stop_time,
                   output_interval)
 
@@ -285,7 +286,7 @@ def from_scenario(sc, layout="rig", algorithm="gauss-seidel", step=None, build_d
       BitTorqueController.
     """
     if layout not in LAYOUTS:
-        raise SystemError_([f"layout must be one of {list(LAYOUTS)}, got {layout!r}"])
+        raise SystemConfigError([f"layout must be one of {list(LAYOUTS)}, got {layout!r}"])
     p = sc.params
     h = step or sc.step
     fr = {k: getattr(p, k) for k in ("mu_brk", "mu_c", "f_visc", "r_eff", "c_v", "w_th")}
@@ -297,7 +298,7 @@ def from_scenario(sc, layout="rig", algorithm="gauss-seidel", step=None, build_d
     bit = {"R_arm": p.R_arm, "k_t": p.k_t, "k_e": p.k_e, "w_ref": p.w_ref}
     if b["kind"] == "timed":
         if len(b["windows"]) != 1:
-            raise SystemError_([f"layout {layout!r} runs one J1 torque window; scenario {sc.name} has "
+            raise SystemConfigError([f"layout {layout!r} runs one J1 torque window; scenario {sc.name} has "
                                 f"{len(b['windows'])}"])
         (t_on, t_off), = b["windows"]
         bit.update(mode="timed", t_on=t_on, t_off=t_off, level=b["level"])
@@ -312,20 +313,20 @@ def from_scenario(sc, layout="rig", algorithm="gauss-seidel", step=None, build_d
     ideal = p.bm_model == "ideal"
     pi_par = {"kp": p.kp, "ki": p.ki, "y_max": p.v_max, "y_min": -p.v_max}
     if layout in ("rig", "rig_pi"):
-        I["rig"] = Instance("rig", fmu_path("DrillingRig", build_dir), 1,
+        I["rig"] = Component("rig", fmu_path("DrillingRig", build_dir), 1,
                             {**common, **motor, "bm_model": p.bm_model, "speed_loop": layout == "rig",
                              "kp": p.kp, "ki": p.ki, "v_max": p.v_max})
         plant = "rig"
         S.append(Signal("rig.w_ref", "constant", {"value": p.w_ref}))
         C.append(Connection("bit.tau", "rig.tau_ext") if ideal else Connection("bit.v", "rig.v_bm"))
         if layout == "rig_pi":
-            I["pi"] = Instance("pi", fmu_path("SpeedController", build_dir), 1, pi_par)
+            I["pi"] = Component("pi", fmu_path("SpeedController", build_dir), 1, pi_par)
             C += [Connection("rig.w_td", "pi.u_m"), Connection("pi.y", "rig.v_td")]
             S.append(Signal("pi.u_s", "constant", {"value": p.w_ref}))
     else:
-        I["string"] = Instance("string", fmu_path("DrillString", build_dir), 1, common)
-        I["td_motor"] = Instance("td_motor", fmu_path("DCMotor", build_dir), 1, dict(motor))
-        I["pi"] = Instance("pi", fmu_path("SpeedController", build_dir), 1, pi_par)
+        I["string"] = Component("string", fmu_path("DrillString", build_dir), 1, common)
+        I["td_motor"] = Component("td_motor", fmu_path("DCMotor", build_dir), 1, dict(motor))
+        I["pi"] = Component("pi", fmu_path("SpeedController", build_dir), 1, pi_par)
         plant = "string"
         C += [Connection("string.w_td", "pi.u_m"), Connection("pi.y", "td_motor.v"),
               Connection("string.w_td", "td_motor.w"), Connection("td_motor.tau", "string.tau_td")]
@@ -333,16 +334,16 @@ def from_scenario(sc, layout="rig", algorithm="gauss-seidel", step=None, build_d
         if ideal:
             C.append(Connection("bit.tau", "string.tau_bm"))
         else:
-            I["bit_motor"] = Instance("bit_motor", fmu_path("DCMotor", build_dir), 1, dict(motor))
+            I["bit_motor"] = Component("bit_motor", fmu_path("DCMotor", build_dir), 1, dict(motor))
             C += [Connection("bit.v", "bit_motor.v"), Connection("string.w_bit", "bit_motor.w"),
                   Connection("bit_motor.tau", "string.tau_bm")]
-    I["bit"] = Instance("bit", fmu_path("BitTorqueController", build_dir), 1, bit)
+    I["bit"] = Component("bit", fmu_path("BitTorqueController", build_dir), 1, bit)
     C += [Connection(f"{plant}.w_bit", "bit.w_bit"), Connection(f"{plant}.w_td", "bit.w_td")]
     if p.N_f != 26.0:
         S.append(Signal(f"{plant}.N_f", "constant", {"value": p.N_f}))
     for n, m in (step_multiples or {}).items():
         if n not in I:
-            raise SystemError_([f"step multiple for unknown instance {n!r}; instances: {sorted(I)}"])
+            raise SystemConfigError([f"step multiple for unknown instance {n!r}; instances: {sorted(I)}"])
         I[n].step_multiple = m
     rec = [f"{plant}.{v}" for v in ("w_td", "w_bit", "twist", "tau_fric", "stuck")]
     if layout in ("rig", "rig_pi"):

@@ -11,7 +11,7 @@ from cosim.reference_traces import REFERENCE_SCENARIOS
 from cosim.results import CsvWriter, MatWriter, read_csv
 from cosim.runner import run_scenario, system_for
 from cosim.scenario import load, parse
-from cosim.system import Connection, Event, Instance, Signal, System, SystemError_, parse_system
+from cosim.system import Component, Connection, Event, Signal, System, SystemConfigError, parse_system
 from cosim.validate import validate_all
 
 
@@ -31,8 +31,8 @@ def test_validate_every_reference_scenario_through_the_master(fmudir, tmp_path):
 
 
 def _pi_system(fmudir, **kw):
-    inst = {"a": Instance("a", fmudir / "SpeedController.fmu", 1, {"kp": 1.0, "ki": 0.0}),
-            "b": Instance("b", fmudir / "SpeedController.fmu", 1, {"kp": 1.0, "ki": 0.0})}
+    inst = {"a": Component("a", fmudir / "SpeedController.fmu", 1, {"kp": 1.0, "ki": 0.0}),
+            "b": Component("b", fmudir / "SpeedController.fmu", 1, {"kp": 1.0, "ki": 0.0})}
     return System(inst, kw.pop("connections", []), **kw)
 
 
@@ -68,17 +68,17 @@ def test_signals_transform_and_feedthrough(fmudir):
 def test_algebraic_loop_reported_with_variables(fmudir):
     s = _pi_system(fmudir, connections=[Connection("a.y", "b.u_m"), Connection("b.y", "a.u_m")])
     s.validate()
-    with pytest.raises(SystemError_) as e:
+    with pytest.raises(SystemConfigError) as e:
         order_instances(s)
     assert "algebraic loop" in str(e.value) and "a.y -> b.u_m" in str(e.value) and "b.y -> a.u_m" in str(e.value)
 
 
 def test_system_validation_lists_every_problem_with_valid_names(fmudir):
-    s = System({"rig": Instance("rig", fmudir / "DrillingRig.fmu", 3, {"J_bitt": 1.0}),
-                "pi": Instance("pi", fmudir / "SpeedController.fmu", 1, {})},
+    s = System({"rig": Component("rig", fmudir / "DrillingRig.fmu", 3, {"J_bitt": 1.0}),
+                "pi": Component("pi", fmudir / "SpeedController.fmu", 1, {})},
                [Connection("rig.w_tdd", "pi.u_m"), Connection("pi.u_s", "rig.v_td"), Connection("pid.y", "rig.v_bm")],
                events=[Event(5.0, "rig.J_bit", 1.0)], step=0.3, stop_time=1.0)
-    with pytest.raises(SystemError_) as e:
+    with pytest.raises(SystemConfigError) as e:
         s.validate()
     msg = str(e.value)
     for part in ("whole multiple of the step", "J_bitt", "w_tdd", "'w_td'", "causality is 'input', must be output",
@@ -88,7 +88,7 @@ def test_system_validation_lists_every_problem_with_valid_names(fmudir):
 
 
 def test_scenario_system_table_unknown_keys(fmudir):
-    with pytest.raises(SystemError_, match="unknown key"):
+    with pytest.raises(SystemConfigError, match="unknown key"):
         parse_system({"instances": {"x": {"fmu": "DCMotor", "colour": 1}}}, 1.0, 0.1, 0.1, fmudir)
 
 
@@ -132,7 +132,7 @@ def test_multi_rate_phase_convention(fmudir):
     t, tau = m.col("time"), m.col("bit.tau")
     on = t[np.argmax(tau > 0)]
     assert on == pytest.approx(15.0, abs=1e-9)     # 15 s is a multiple of 10 ms: switches exactly on time
-    with pytest.raises(SystemError_, match="does not divide"):
+    with pytest.raises(SystemConfigError, match="does not divide"):
         s.instances["bit"].step_multiple = 7
         s.stop_time = 1.0
         s.validate()

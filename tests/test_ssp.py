@@ -11,7 +11,7 @@ from cosim.results import CsvWriter, read_csv
 from cosim.runner import system_for
 from cosim.scenario import load
 from cosim.ssp import export_ssp, import_ssp
-from cosim.system import Event, SystemError_
+from cosim.system import Event, SystemConfigError
 
 
 @pytest.fixture(scope="module")
@@ -83,7 +83,7 @@ def test_unsupported_content_reported_by_name(exported, tmp_path):
                       '<ssd:Connection startElement="rig" startConnector="w_bit" endElement="bit" endConnector="w_bit">'
                       '<ssc:BooleanMappingTransformation /></ssd:Connection>')
     (d / "SystemStructure.ssd").write_text(ssd)
-    with pytest.raises(SystemError_) as e:
+    with pytest.raises(SystemConfigError) as e:
         import_ssp(d)
     msg = str(e.value)
     assert "SignalDictionaries" in msg and "BooleanMappingTransformation" in msg
@@ -92,7 +92,7 @@ def test_unsupported_content_reported_by_name(exported, tmp_path):
 def test_export_refuses_what_ssp_cannot_hold(fmudir, tmp_path):
     s = system_for(load("baseline"), build_dir=fmudir)
     s.events = [Event(5.0, "bit.level", 0.1)]
-    with pytest.raises(SystemError_, match="event on bit.level"):
+    with pytest.raises(SystemConfigError, match="event on bit.level"):
         export_ssp(s, tmp_path / "x.ssp")
 
 
