@@ -12,7 +12,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-from fmpy import platform, read_model_description, simulate_fmu
+from fmpy import platform, simulate_fmu
 
 from . import results as res
 

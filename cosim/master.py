@@ -16,8 +16,6 @@ owns in one ``fmi2GetReal`` call, through preallocated ctypes arrays (no per-ste
 from __future__ import annotations
 
 import ctypes
-import math
-import sys
 import time as _time
 from dataclasses import dataclass, field
 

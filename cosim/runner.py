@@ -8,7 +8,6 @@ import math
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from fmu_build.build import DEFAULT_DIR, FMU_NAMES
 from fmu_build.physics import metrics

@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 import tomllib
 from dataclasses import dataclass, field, fields
-from importlib import resources
 from pathlib import Path
 
 from fmu_build.physics.controllers import TimedBitTorque, TriggeredBitTorque

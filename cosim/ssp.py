@@ -12,7 +12,6 @@ rather than run something else than what the file says.
 """
 from __future__ import annotations
 
-import shutil
 import tempfile
 import zipfile
 from pathlib import Path

@@ -1,6 +1,5 @@
 import pytest
 
-from cosim.scenario import load
 
 
 @pytest.fixture(scope="session")

@@ -3,7 +3,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
 
 DRILLSIM = [sys.executable, "-c", "from cosim.cli import entry; entry()"]
 

@@ -8,9 +8,9 @@ import scipy.io
 
 from cosim.master import order_instances, run
 from cosim.reference_traces import REFERENCE_SCENARIOS
-from cosim.results import CsvWriter, MatWriter, read_csv
+from cosim.results import CsvWriter, read_csv
 from cosim.runner import run_scenario, system_for
-from cosim.scenario import load, parse
+from cosim.scenario import load
 from cosim.system import Component, Connection, Event, Signal, System, SystemConfigError, parse_system
 from cosim.validate import validate_all
 

@@ -1,7 +1,6 @@
 """The Modelica package: parsed by an independent Modelica grammar (modelica-builder's ANTLR grammar), laid out
 like the MSL, and holding exactly the Python paper set and the paper's scenarios."""
 import re
-from pathlib import Path
 
 import pytest
 from antlr4 import CommonTokenStream, FileStream

@@ -8,7 +8,7 @@ from fmu_build.physics import dc_motor
 from fmu_build.physics.chain import chain_matrices, natural_frequencies
 from fmu_build.physics.friction import FRICTION_LAWS, Karnopp, SampaioWeber
 from fmu_build.physics.integrator import Stepper, U_TAU_EXT, U_V_BM, U_V_TD, U_W_REF
-from fmu_build.physics.params import K_ROD_TABLE3, ParameterError, get_params
+from fmu_build.physics.params import K_ROD_TABLE3, ParameterError
 
 
 def test_paper_set_uses_the_tables(paper):

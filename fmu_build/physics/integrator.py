@@ -103,15 +103,6 @@ class LinearRig:
         else:
             self.modes = {0: (A, B)}
 
-    def pi_mode(self, x, w_ref):
-        """PI mode at state x: 0 linear, +1/-1 at the voltage limit (clamping anti-windup)."""
-        v = self.p.kp * (w_ref - x[self.iw_td]) + x[self.ix_pi]
-        if v > self.p.v_max:
-            return 1
-        if v < -self.p.v_max:
-            return -1
-        return 0
-
     def v_td(self, x, u):
         """Top-drive armature voltage [V] at state x and inputs u."""
         if not self.with_pi:
@@ -210,7 +201,7 @@ class Stepper:
         tr = self.tau_r
         gu = {}                                  # Gamma u per PI mode: u is constant over the step
         if sys.with_pi:
-            kp, ki_, vmax, w_ref = p.kp, p.ki, p.v_max, float(u[U_W_REF])
+            kp, vmax, w_ref = p.kp, p.v_max, float(u[U_W_REF])
             itd, ipi = sys.iw_td, sys.ix_pi
         for _ in range(m):
             mode = 0
