@@ -165,7 +165,7 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
             from urllib.parse import parse_qs, urlparse
             source = parse_qs(urlparse(source).query).get("file", [""])[0]
         src = base / source
-        params = {}
+        params, bound = {}, {}
         for ch in comp:
             tag = ch.tag.split("}")[-1]
             if tag == "ParameterBindings":
@@ -182,11 +182,21 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
                     if ps is None:
                         P.append(f"component {n}: a ParameterBinding without a source or inline values")
                         continue
+                    where = pb.get("source") or "inline values"
                     for p in ps.find(_q("ssv", "Parameters")) or []:
                         try:
-                            params[p.get("name")] = _value(p)
+                            v = _value(p)
                         except ValueError as e:
                             P.append(f"component {n}: {e}")
+                            continue
+                        k = p.get("name")
+                        if k in params and params[k] != v:
+                            # tools disagree here (libcosim and ecos apply the first binding): refuse, say so
+                            P.append(f"component {n}: parameter {k} is bound more than once with different values "
+                                     f"({params[k]!r} in {bound[k]}, {v!r} in {where}); libcosim and ecos apply "
+                                     "the first binding, so the file is ambiguous")
+                            continue
+                        params[k], bound[k] = v, where
             elif tag == "Annotations":
                 for a in ch:
                     h = a.find(_q("osp", "StepSizeHint"))

@@ -168,3 +168,22 @@ def test_multi_rate_phase_libcosim_same_ecos_one_macro_step_early(fmudir, tmp_pa
     on = {k: v["time"][np.argmax(v["bit.tau"] > 0)] for k, v in res.items()}
     assert on["libcosim_run"] == pytest.approx(15.0) and a["time"][np.argmax(a["bit.tau"] > 0)] == pytest.approx(15.0)
     assert on["ecos_run"] == pytest.approx(14.91)
+
+
+def test_conflicting_parameter_bindings_refused(exported, tmp_path):
+    """Two .ssv bindings give bit.level different values: libcosim and ecos silently apply the first; our
+    importer refuses and says where each value came from."""
+    ssp, _, _ = exported
+    d = tmp_path / "u"
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(d)
+    ssd = (d / "SystemStructure.ssd").read_text().replace(
+        '<ssd:ParameterBinding source="resources/bit.ssv" />',
+        '<ssd:ParameterBinding source="resources/bit.ssv" /><ssd:ParameterBinding source="resources/bit2.ssv" />')
+    (d / "SystemStructure.ssd").write_text(ssd)
+    ssv = (d / "resources" / "bit.ssv").read_text()
+    import re
+    (d / "resources" / "bit2.ssv").write_text(re.sub(r'(name="level"><ssv:Real value=")[^"]+', r"\g<1>0.5", ssv))
+    with pytest.raises(SystemConfigError) as e:
+        import_ssp(d)
+    assert "level is bound more than once" in str(e.value) and "bit2.ssv" in str(e.value)
