@@ -2,7 +2,7 @@
 its _in.csv gives its _ref.csv with zero outliers (FMPy's band check)."""
 import numpy as np
 import pytest
-from fmpy.cross_check import validate_signal
+from fmpy.cross_check import validate_result, validate_signal
 from fmpy.cross_check.validate_vendor_repo import read_csv as xc_read_csv, validate_test_fmu
 
 from cosim.crosscheck import CASES, simulate_case, write_crosscheck
@@ -33,4 +33,5 @@ def test_reference_reproduced_with_zero_outliers(folders, name):
         _, _, _, outliers = validate_signal(t=res["time"], y=res[sig], t_ref=ref["time"], y_ref=ref[sig],
                                             t_start=t0, t_stop=t1)
         assert np.sum(outliers) == 0, f"{name}.{sig}: {np.sum(outliers)} outliers"
+    assert validate_result(res, ref, t0, t1) is None
     assert np.ptp(ref[ref.dtype.names[1]]) > 0      # the case exercises the FMU
