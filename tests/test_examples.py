@@ -1,0 +1,23 @@
+"""The examples run and return what they say."""
+import importlib.util
+from pathlib import Path
+
+EX = Path(__file__).parents[1] / "examples"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, EX / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_paper_scenario_example(tmp_path):
+    s = _load("paper_scenario").run(out=tmp_path)
+    assert s["windows"]["on"]["stick_slip"] is False and s["windows"]["before"]["stick_slip"] is True
+
+
+def test_own_system_example():
+    d = _load("own_system").run(stop_time=8.0)
+    assert abs(d["rig.w_td"][-1] - 2.5) < 0.3       # follows the stepped set-point
+    assert d["rig.w_bit"].max() > 0.2               # the bit broke away
