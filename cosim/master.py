@@ -118,8 +118,9 @@ class _Slot:
             self.pick = (lambda v: (g(v),)) if n == 1 else g
 
 
-def run(system: System, writers=(), progress=None, log=None) -> RunResult:
-    """Run ``system``; each writer gets ``open(names)``, ``row(values)`` per recorded point, ``close()``.
+def run(system: System, writers=(), progress=None) -> RunResult:
+    """Run ``system``; each writer gets ``open(names)``, ``row(values)`` per recorded point, ``close()``;
+    ``progress(t, t_end, wall_s)`` is called about every 0.2 s of wall time.
 
     On an FMU failure or Ctrl-C the run stops at the last good communication point, the writers are
     closed (so the files hold everything up to then) and the result says which instance failed, when, why.
