@@ -287,13 +287,20 @@ def run(system: System, writers=(), progress=None) -> RunResult:
             w.open(names)
             opened.append(w)
 
+        import operator
+        plain_rec = all(kind == "v" for kind, _ in rec_cols)
+        pick_rec = operator.itemgetter(*[x for _, x in rec_cols]) if plain_rec and len(rec_cols) > 1 else None
+        to_read = [sl for sl in seq if sl.n_rec or sl.n_b]
+
         def record(t, kk=0):
-            for sl in seq:
-                if (sl.n_rec or sl.n_b) and kk % sl.m == 0:   # a slow instance's outputs held between its steps
+            for sl in to_read:
+                if kk % sl.m == 0:                 # a slow instance's outputs held between its steps
                     get_recorded(sl)
-            row = [t]
-            for kind, x in rec_cols:
-                row.append(values[x] if kind == "v" else insts[x.split(".", 1)[0]].get(x.split(".", 1)[1]))
+            if pick_rec is not None:
+                row = (t, *pick_rec(values))
+            else:
+                row = [t] + [float(values[x]) if kind == "v" else
+                             float(insts[x.split(".", 1)[0]].get(x.split(".", 1)[1])) for kind, x in rec_cols]
             for w in writers:
                 w.row(row)
 

@@ -71,7 +71,7 @@ class CsvWriter:
         self.n = 0
 
     def row(self, values):
-        self.f.write(",".join(map(repr, map(float, values))) + "\n")
+        self.f.write(",".join(map(repr, values)) + "\n")    # values are floats: repr is the shortest exact form
         self.n += 1
 
     def close(self):
@@ -130,13 +130,14 @@ class MatWriter:
         self._header(f, 0, len(self.names), 0, "data_2")
         self.n = 0
         self.t0 = self.t1 = 0.0
+        import struct
+        self._pack = struct.Struct(f"<{len(self.names)}d").pack
 
     def row(self, values):
-        import numpy as np
         if self.n == 0:
             self.t0 = float(values[0])
         self.t1 = float(values[0])
-        self.f.write(np.asarray(values, dtype="<f8").tobytes())
+        self.f.write(self._pack(*values))
         self.n += 1
 
     def close(self):

@@ -152,6 +152,7 @@ class Stepper:
         self.N_f = p.N_f
         self.tau_r = 0.0        # friction torque T_r of the last internal step [N m]
         self._cache = {}
+        self._split = {}        # communication step -> (internal steps, internal step)
 
     def retune(self, **friction_params):
         """Change friction parameters (mu_brk, mu_c, f_visc, r_eff, c_v, w_th) between steps; the linear part
@@ -187,8 +188,13 @@ class Stepper:
         """Advance by H [s] with the inputs in ``self.u`` held constant."""
         if not H > 0:
             raise ValueError(f"communication step must be > 0 s, got {H!r}")
-        m = max(1, math.ceil(H / self.h_max - 1e-9))
-        h = H / m
+        mh = self._split.get(H)
+        if mh is None:
+            if len(self._split) > 64:          # a master with variable steps: keep it bounded
+                self._split.clear()
+            m = max(1, math.ceil(H / self.h_max - 1e-9))
+            mh = self._split[H] = (m, H / m)
+        m, h = mh
         sys, law, p = self.sys, self.law, self.p
         tau_brk = p.mu_brk * self.N_f * p.r_eff
         tau_c = p.mu_c * self.N_f * p.r_eff

@@ -172,10 +172,39 @@ class SlaveBase(Fmi2Slave):
         self._tunable_vrs = {v.value_reference for v in self.vars.values() if v.name in self._tunables}
         self.tunable_changed = False
 
+    # Fast paths for the calls a master makes every step (pythonfmu's generic ones check each variable's type
+    # in Python); a value reference that is not a Real falls back to pythonfmu, which raises its TypeError.
     def set_real(self, vrs, values):
-        super().set_real(vrs, values)
-        if self._ready and not self.tunable_changed and self._tunable_vrs.intersection(vrs):
+        names = self._real_names
+        try:
+            for vr, v in zip(vrs, values):
+                setattr(self, names[vr], v)
+        except KeyError:
+            super().set_real(vrs, values)
+        if self._ready and not self.tunable_changed and not self._tunable_vrs.isdisjoint(vrs):
             self.tunable_changed = True          # checked (and applied) at the next step
+
+    def get_real(self, vrs):
+        g = self._real_getters
+        try:
+            return [float(g[vr]()) for vr in vrs]
+        except KeyError:
+            return super().get_real(vrs)
+
+    @property
+    def _real_names(self):
+        d = self.__dict__.get("_rn")
+        if d is None:
+            d = self._rn = {v.value_reference: v.name for v in self.vars.values()
+                            if isinstance(v, Real) and v.setter is not None and v.causality != Fmi2Causality.output}
+        return d
+
+    @property
+    def _real_getters(self):
+        d = self.__dict__.get("_rg")
+        if d is None:
+            d = self._rg = {v.value_reference: v.getter for v in self.vars.values() if isinstance(v, Real)}
+        return d
 
 
     def do_step(self, current_time, step_size):

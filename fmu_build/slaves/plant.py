@@ -72,33 +72,31 @@ class PlantSlave(SlaveBase):
     PARAMS: tuple = ()
 
     def state_output(self, name):
-        if not self._ready:
+        fns = self.__dict__.get("_out_fns")
+        if fns is None:                        # before initialization: the rest state
             return False if name == "stuck" else 0.0
+        return fns[name]()
+
+    def _bind_outputs(self):
+        """One closure per output, reading the current stepper's state (rebuilt whenever the stepper is)."""
         st = self.stepper
-        x, s, p = st.x, st.sys, st.p
-        if name == "w_bit":
-            return float(x[s.iw_bit])
-        if name == "w_td":
-            return float(x[s.iw_td])
-        if name == "tau_fric":
-            return float(st.tau_r)
-        if name == "stuck":
-            return bool(abs(x[s.iw_bit]) < 10 * p.w_th)
-        if name == "phi_bit":
-            return float(x[0])
-        if name == "phi_td":
-            return float(x[s.n - 1])
-        if name == "twist":
-            return float(x[s.n - 1] - x[0])
-        if name == "i_td":
-            return float(x[s.ii_td])
-        if name == "i_bm":
-            return float(x[s.ii_bm])
-        if name == "tau_td":
-            return float((p.k_t * x[s.ii_td] if s.td_motor else 0.0) + st.u[U_TAU_TD])
-        if name == "tau_bm":
-            return float((p.k_t * x[s.ii_bm] if p.bm_model == "dc" else 0.0) + st.u[U_TAU_EXT])
-        raise KeyError(name)
+        s, p = st.sys, st.p
+        iw, itd, n = s.iw_bit, s.iw_td, s.n
+        dc = p.bm_model == "dc"
+        kt = p.k_t
+        self._out_fns = {
+            "w_bit": lambda: float(st.x[iw]),
+            "w_td": lambda: float(st.x[itd]),
+            "tau_fric": lambda: float(st.tau_r),
+            "stuck": lambda: bool(abs(st.x[iw]) < 10 * st.p.w_th),
+            "phi_bit": lambda: float(st.x[0]),
+            "phi_td": lambda: float(st.x[n - 1]),
+            "twist": lambda: float(st.x[n - 1] - st.x[0]),
+            "i_td": lambda: float(st.x[s.ii_td]),
+            "i_bm": lambda: float(st.x[s.ii_bm]),
+            "tau_td": lambda: float((kt * st.x[s.ii_td] if s.td_motor else 0.0) + st.u[U_TAU_TD]),
+            "tau_bm": lambda: float((kt * st.x[s.ii_bm] if dc else 0.0) + st.u[U_TAU_EXT]),
+        }
 
     def rig_params(self, **extra):
         vals = {k: getattr(self, k) for k in self.PARAMS}
@@ -114,6 +112,7 @@ class PlantSlave(SlaveBase):
         self.stepper = Stepper(self.rig_params(), friction=self.friction, h_max=self.h_max,
                                **self.stepper_options())
         self._tuned = self._friction_values()
+        self._bind_outputs()
 
     def _friction_values(self):
         return tuple(getattr(self, k) for k in FRICTION)
