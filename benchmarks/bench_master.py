@@ -176,11 +176,12 @@ def main():
             print(f"   {name:28s} {us:7.1f} us/step   ({us / base:5.2f} x drillsim)")
     print("\n2. the 40 s paper scenario bit_torque_15s, layout rig (DrillingRig + BitTorqueController)")
     sc = load("bit_torque_15s")
-    for h in (1e-3, a.default_step):
-        sc.output_interval = h
+    for h, oi in ((1e-3, 1e-2), (1e-3, 1e-3), (a.default_step, a.default_step)):
+        sc.output_interval = oi
         s = system_for(sc, step=h, build_dir=d)
-        r = run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")])
-        print(f"   step {h:g} s: {r.wall_s:.2f} s wall, {40 / r.wall_s:.0f}x real time ({r.message})")
+        walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")]).wall_s for _ in range(3)]
+        print(f"   step {h:g} s, recorded every {oi:g} s: {min(walls):.2f} s wall (best of 3), "
+              f"{40 / min(walls):.0f}x real time")
     if a.hour:
         print("\n3. one simulated hour of the baseline at the default step, results streamed")
         sc = load("baseline")
