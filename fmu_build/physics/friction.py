@@ -26,19 +26,24 @@ class SampaioWeber:
 
     def __init__(self, c_v, f_visc, w_th):
         self.c_v, self.f, self.w_th = float(c_v), float(f_visc), float(w_th)
+        self._e_th = math.exp(-self.c_v * self.w_th)     # Stribeck factor at w_th (Eq. 8)
 
     def torque(self, w, tau_brk, tau_c):
         """Friction torque T_r [N m] at bit speed w [rad/s]."""
         aw = abs(w)
         if aw >= self.w_th:
             return math.copysign(tau_c + (tau_brk - tau_c) * math.exp(-self.c_v * aw), w) + self.f * w
-        return w * (self.f * self.w_th + tau_c + (tau_brk - tau_c) * math.exp(-self.c_v * self.w_th)) / self.w_th
+        return w * self._lin(tau_brk, tau_c)
+
+    def _lin(self, tau_brk, tau_c):
+        """Slope of Eq. 8's linear branch [N m s/rad]."""
+        return (self.f * self.w_th + tau_c + (tau_brk - tau_c) * self._e_th) / self.w_th
 
     def slope(self, w, tau_brk, tau_c):
         """dT_r/dw [N m s/rad]."""
         if abs(w) >= self.w_th:
             return -self.c_v * (tau_brk - tau_c) * math.exp(-self.c_v * abs(w)) + self.f
-        return (self.f * self.w_th + tau_c + (tau_brk - tau_c) * math.exp(-self.c_v * self.w_th)) / self.w_th
+        return self._lin(tau_brk, tau_c)
 
     def solve(self, a, g, tau_brk, tau_c, guess=None):
         """Solve w + g T_r(w) = a for w; return (w, T_r(w)).
@@ -46,7 +51,7 @@ class SampaioWeber:
         The linear branch is solved in closed form; the slip branch by safeguarded Newton (:meth:`solve_slip`),
         started from ``guess`` (e.g. the speed at the start of the step) when given.
         """
-        s_lin = self.slope(0.0, tau_brk, tau_c)
+        s_lin = self._lin(tau_brk, tau_c)
         w_lin = a / (1 + g * s_lin)
         if abs(w_lin) < self.w_th:
             return w_lin, s_lin * w_lin

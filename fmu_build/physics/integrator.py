@@ -209,12 +209,15 @@ class Stepper:
         if sys.with_pi:
             kp, vmax, w_ref = p.kp, p.v_max, float(u[U_W_REF])
             itd, ipi = sys.iw_td, sys.ix_pi
+        have = None                              # the PI mode whose matrices are bound below
         for _ in range(m):
             mode = 0
             if sys.with_pi:
                 v = kp * (w_ref - x[itd]) + x[ipi]
                 mode = 1 if v > vmax else (-1 if v < -vmax else 0)
-            Phi, Gam, gf, gr, gfr, gfw, grw = self._disc(h, mode)
+            if mode != have:
+                Phi, Gam, gf, gr, gfr, gfw, grw = self._disc(h, mode)
+                have = mode
             g = gu.get(mode)
             if g is None:
                 uu = u
