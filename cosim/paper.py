@@ -298,7 +298,7 @@ def _plot_sweep(sweep, path):
                     label=f"{lvl:+.2f} N m: severity after switch-off")
     axs[1].set_ylabel("severity [1]")
     axs[1].set_xlabel("switch-on phase [fraction of the stick-slip cycle since breakaway]")
-    axs[1].legend(fontsize=7, ncol=2)
+    axs[1].legend(fontsize=7, ncol=1, loc="center", bbox_to_anchor=(0.83, 0.45))   # in the empty stick-phase area
     axs[1].grid(alpha=0.3)
     fig.suptitle(f"Phase sweep: cycle from breakaway at {sweep['t_breakaway']:.3f} s, period "
                  f"{sweep['period']:.3f} s", fontsize=9)
