@@ -316,7 +316,20 @@ def run(system: System, writers=(), progress=None) -> RunResult:
             sl.gs_refresh = sl.feed and (any(x is not None for x in sl.in_sig) or sl.m > 1 or
                                          any(pos[a] >= i or slots[a].m > 1 or slots[a].gs_refresh
                                              for a in srcs))
-        t_prog = t_wall0
+        t_prog = [t_wall0]
+
+        def step_done(k):
+            """Bookkeeping after step k: the time reached, the recorded point, the progress callback."""
+            res.t_end = t0 + (k + 1) * h
+            res.steps = k + 1
+            if (k + 1) % every == 0:
+                record(res.t_end, k + 1)
+            if progress is not None and (k & 255) == 0:
+                now = _time.perf_counter()
+                if now - t_prog[0] > 0.2:
+                    progress(res.t_end, system.stop_time, now - t_wall0)
+                    t_prog[0] = now
+
         fast = gs and not ev_steps and all(sl.m == 1 and not sl.gs_refresh and sl.plain for sl in seq)
         if fast:
             # the common case (single rate, Gauss-Seidel, no time events, inputs only from connections):
@@ -341,15 +354,7 @@ def run(system: System, writers=(), progress=None) -> RunResult:
                         if st > 1:
                             raise FMICallException("fmi2GetReal", st)
                         values[a:b] = oval[:]
-                res.t_end = t0 + (k + 1) * h
-                res.steps = k + 1
-                if (k + 1) % every == 0:
-                    record(res.t_end, k + 1)
-                if progress is not None and (k & 255) == 0:
-                    now = _time.perf_counter()
-                    if now - t_prog > 0.2:
-                        progress(res.t_end, system.stop_time, now - t_wall0)
-                        t_prog = now
+                step_done(k)
             n_steps = 0                       # done: skip the general loop
         for k in range(n_steps):
             t = t0 + k * h
@@ -396,15 +401,7 @@ def run(system: System, writers=(), progress=None) -> RunResult:
                 for sl in seq:
                     if not sl.feed and (k + 1) % sl.m == 0:
                         set_inputs(sl, t1)
-            res.t_end = t0 + (k + 1) * h
-            res.steps = k + 1
-            if (k + 1) % every == 0:
-                record(res.t_end, k + 1)
-            if progress is not None and (k & 255) == 0:
-                now = _time.perf_counter()
-                if now - t_prog > 0.2:
-                    progress(res.t_end, system.stop_time, now - t_wall0)
-                    t_prog = now
+            step_done(k)
         res.success = True
         res.message = f"reached t = {res.t_end:g} s in {res.steps} steps"
     except FmuError as e:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_csv", "read_csv", "write_summary"]
+__all__ = ["write_csv", "read_csv", "write_summary", "CsvWriter", "MatWriter", "MemoryWriter"]
 
 
 def write_csv(path, data: dict, columns=None, header_comment=None):
@@ -56,6 +56,23 @@ def write_summary(path, summary: dict):
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(_clean(summary), indent=2) + "\n")
     return path
+
+
+class MemoryWriter:
+    """Keeps the recorded rows in memory (for tests and small runs from Python); ``col(name)`` -> array."""
+
+    def open(self, names):
+        self.names, self.rows = list(names), []
+
+    def row(self, values):
+        self.rows.append(tuple(values))
+
+    def close(self):
+        pass
+
+    def col(self, name):
+        j = self.names.index(name)
+        return np.array([r[j] for r in self.rows])
 
 
 class CsvWriter:

@@ -10,6 +10,7 @@ import pytest
 from fmpy.validation import validate_fmu
 
 from cosim.master import run
+from cosim.results import MemoryWriter
 from cosim.system import Component, Connection, Event, Signal, System
 
 HERE = Path(__file__).parent / "cfmu"
@@ -36,20 +37,6 @@ def test_c_fmu_is_valid(c_fmu):
     assert validate_fmu(str(c_fmu)) == []
 
 
-class _Mem:
-    def open(self, names):
-        self.names, self.rows = names, []
-
-    def row(self, v):
-        self.rows.append(list(v))
-
-    def close(self):
-        pass
-
-    def col(self, n):
-        return np.array([r[self.names.index(n)] for r in self.rows])
-
-
 def test_c_fmu_in_a_loop_with_our_pi(c_fmu):
     """pi: y = kp (u_s - u_m) with ki = 0 and kp = 2; integ: x' = y. Closed loop x' = 2 (1 - x): x = 1 - e^{-2t}
     (explicit Euler per step of 1 ms in Gauss-Seidel order: x_{k+1} = x_k + h 2 (1 - x_k))."""
@@ -59,7 +46,7 @@ def test_c_fmu_in_a_loop_with_our_pi(c_fmu):
                [Connection("pi.y", "integ.u"), Connection("integ.y", "pi.u_m")],
                [Signal("pi.u_s", "constant", {"value": 1.0})], [], ["integ.y", "pi.y"],
                "gauss-seidel", 1e-3, 2.0, 1e-3)
-    m = _Mem()
+    m = MemoryWriter()
     r = run(s, writers=[m])
     assert r.success, r.message
     x = m.col("integ.y")
@@ -73,6 +60,6 @@ def test_c_fmu_error_named(c_fmu):
     """The C FMU returns fmi2Error on a NaN input: the master stops and names it with its log."""
     s = System({"integ": Component("integ", c_fmu)}, [], [Signal("integ.u", "constant", {"value": 1.0})],
                [Event(0.5, "integ.u", float("nan"))], ["integ.y"], "jacobi", 0.01, 1.0, 0.01)
-    r = run(s, writers=[_Mem()])
+    r = run(s, writers=[MemoryWriter()])
     assert not r.success and r.error.instance == "integ" and r.error.status == "error"
     assert "input u is not a number" in r.message and r.error.time == pytest.approx(0.5)

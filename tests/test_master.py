@@ -8,7 +8,7 @@ import scipy.io
 
 from cosim.master import order_instances, run
 from cosim.reference_traces import REFERENCE_SCENARIOS
-from cosim.results import CsvWriter, read_csv
+from cosim.results import CsvWriter, MemoryWriter, read_csv
 from cosim.runner import run_scenario, system_for
 from cosim.scenario import load
 from cosim.system import Component, Connection, Event, Signal, System, SystemConfigError, parse_system
@@ -36,27 +36,13 @@ def _pi_system(fmudir, **kw):
     return System(inst, kw.pop("connections", []), **kw)
 
 
-class _Mem:
-    def open(self, names):
-        self.names, self.rows = names, []
-
-    def row(self, v):
-        self.rows.append(list(v))
-
-    def close(self):
-        self.closed = True
-
-    def col(self, name):
-        return np.array([r[self.names.index(name)] for r in self.rows])
-
-
 def test_signals_transform_and_feedthrough(fmudir):
     s = _pi_system(fmudir, connections=[Connection("a.y", "b.u_s", factor=2.0, offset=1.0)],
                    signals=[Signal("a.u_s", "ramp", {"t0": 0.0, "t1": 1.0, "v0": 0.0, "v1": 1.0}),
                             Signal("a.u_m", "step", {"time": 0.5, "before": 0.0, "after": 0.25}),
                             Signal("b.u_m", "constant", {"value": 0.5})],
                    record=["a.y", "b.y"], step=0.1, stop_time=1.0, output_interval=0.1)
-    m = _Mem()
+    m = MemoryWriter()
     r = run(s, writers=[m])
     assert r.success, r.message
     t = m.col("time")
@@ -98,11 +84,11 @@ def test_event_sets_tunable_parameter(fmudir, algorithm):
     sc = load("bit_torque_15s")
     s = system_for(sc, algorithm=algorithm, build_dir=fmudir)
     s.stop_time = 20.0
-    base = _Mem()
+    base = MemoryWriter()
     run(s, writers=[base])
     s.instances["bit"].parameters.update(t_on=0.0, t_off=40.0, level=0.0)
     s.events = [Event(15.0, "bit.level", 0.29)]
-    ev = _Mem()
+    ev = MemoryWriter()
     r = run(s, writers=[ev])
     assert r.success, r.message
     np.testing.assert_array_equal(ev.col("string.w_bit" if "string.w_bit" in ev.names else "rig.w_bit"),
@@ -115,7 +101,7 @@ def test_jacobi_and_gauss_seidel_agree_closely(fmudir):
     for alg in ("jacobi", "gauss-seidel"):
         s = system_for(sc, algorithm=alg, build_dir=fmudir)
         s.stop_time = 12.0
-        m = _Mem()
+        m = MemoryWriter()
         assert run(s, writers=[m]).success
         out[alg] = m
     # the rig's outputs do not feed through, so only the bit controller's sampling differs: identical here
@@ -127,7 +113,7 @@ def test_multi_rate_phase_convention(fmudir):
     sc = load("bit_torque_15s")
     s = system_for(sc, build_dir=fmudir, step_multiples={"bit": 10})
     s.stop_time = 16.0
-    m = _Mem()
+    m = MemoryWriter()
     assert run(s, writers=[m]).success
     t, tau = m.col("time"), m.col("bit.tau")
     on = t[np.argmax(tau > 0)]
