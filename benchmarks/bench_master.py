@@ -182,6 +182,18 @@ def main():
         walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")]).wall_s for _ in range(3)]
         print(f"   step {h:g} s, recorded every {oi:g} s: {min(walls):.2f} s wall (best of 3), "
               f"{40 / min(walls):.0f}x real time")
+    # the same scenario as an SSP in fmpy.ssp (FMPy's own SSP runner), 10 ms
+    from cosim.ssp import export_ssp
+    sc = load("bit_torque_15s")
+    ssp = export_ssp(system_for(sc, build_dir=d), ROOT / "out" / "bench" / "paper.ssp", name="paper")
+    import subprocess
+    code = ("import os, sys, time; from fmpy.ssp.simulation import simulate_ssp; t0 = time.perf_counter(); "
+            f"simulate_ssp({str(ssp)!r}, stop_time=40.0, step_size=0.01); "
+            "print('RESULT', time.perf_counter() - t0, flush=True); os._exit(0)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    w = [float(x.split()[1]) for x in p.stdout.splitlines() if x.startswith("RESULT")]
+    print(f"   fmpy.ssp (simulate_ssp) on the exported SSP, 10 ms: " +
+          (f"{w[0]:.2f} s wall, {40 / w[0]:.0f}x real time" if w else f"FAILED: {p.stderr[-300:]}"))
     if a.hour:
         print("\n3. one simulated hour of the baseline at the default step, results streamed")
         sc = load("baseline")

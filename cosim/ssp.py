@@ -73,9 +73,12 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
         comp = ET.SubElement(elements, _q("ssd", "Component"), {"name": n, "source": src,
                                                                "type": "application/x-fmu-sharedlibrary"})
         conns = ET.SubElement(comp, _q("ssd", "Connectors"))
+        wired = {c.src for c in system.connections} | {c.dst for c in system.connections}
         for v in md.modelVariables:
-            if v.causality not in ("input", "output", "parameter"):
+            if v.causality not in ("input", "output"):
                 continue
+            if v.causality == "input" and f"{n}.{v.name}" not in wired:
+                continue     # an unconnected input is set by the .ssv binding (fmpy.ssp needs every input wired)
             c = ET.SubElement(conns, _q("ssd", "Connector"), {"name": v.name, "kind": v.causality})
             attrs = {"unit": v.unit} if v.unit else {}
             if v.unit:

@@ -187,3 +187,21 @@ def test_conflicting_parameter_bindings_refused(exported, tmp_path):
     with pytest.raises(SystemConfigError) as e:
         import_ssp(d)
     assert "level is bound more than once" in str(e.value) and "bit2.ssv" in str(e.value)
+
+
+def test_fmpy_ssp_runs_our_ssp_and_agrees(exported):
+    """fmpy.ssp.simulate_ssp on the exported SSP (it needs every listed input wired, so unconnected inputs are
+    set by the .ssv only). It labels each sample with the time at the start of the step that produced it, so its
+    row i is our row i + 1; the values agree to round-off."""
+    ssp, direct, d = exported
+    p = subprocess.run([sys.executable, "-c",
+                        "import os, sys, numpy as np\n"
+                        "from fmpy.ssp.simulation import simulate_ssp\n"
+                        f"r = simulate_ssp({str(ssp)!r}, stop_time=20.0, step_size=0.01)\n"
+                        f"np.save({str(d / 'fmpy_ssp.npy')!r}, np.c_[r['time'], r['rig.w_bit'], r['rig.w_td']])\n"
+                        "sys.stdout.flush(); os._exit(0)"], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-1500:]
+    r = np.load(d / "fmpy_ssp.npy")
+    n = r.shape[0]
+    for j, k in ((1, "rig.w_bit"), (2, "rig.w_td")):
+        assert np.max(np.abs(r[:, j] - direct[k][1:n + 1])) <= 1e-9 * np.max(np.abs(direct[k])), k
