@@ -182,6 +182,12 @@ def main():
         walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")]).wall_s for _ in range(3)]
         print(f"   step {h:g} s, recorded every {oi:g} s: {min(walls):.2f} s wall (best of 3), "
               f"{40 / min(walls):.0f}x real time")
+    # multi-rate: the plant at 1 ms, the (timed) bit controller at its natural 10 ms; identical results
+    sc.output_interval = 1e-2
+    s = system_for(sc, step=1e-3, build_dir=d, step_multiples={"bit": 10})
+    walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / "paper_mr.csv")]).wall_s for _ in range(3)]
+    print(f"   step 1 ms for the plant, 10 ms for the bit controller, recorded every 0.01 s: {min(walls):.2f} s "
+          f"wall (best of 3), {40 / min(walls):.0f}x real time")
     # the same scenario as an SSP in fmpy.ssp (FMPy's own SSP runner), 10 ms
     from cosim.ssp import export_ssp
     sc = load("bit_torque_15s")
