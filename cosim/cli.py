@@ -42,8 +42,20 @@ def _cmd_run(a):
         if not m.isdigit():
             raise ValueError(f"--multiple must be INSTANCE=M with M a whole number >= 1, got {spec!r}")
         mult[name] = int(m)
+    from .runner import stability_warning
+    from .scenario import load
+    from pathlib import Path
+    if Path(a.scenario).suffix != ".ssp" and not Path(a.scenario).is_dir():
+        sc = load(a.scenario)
+        if sc.system is None:
+            w = stability_warning(a.layout or sc.layout, a.algorithm or sc.algorithm, a.step or sc.step)
+            if w:
+                print(f"drillsim run: warning: {w}", file=sys.stderr)
     r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
                               build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult)
+    if summary.get("diverged"):
+        print("drillsim run: warning: the top-drive speed left w_ref +- 1 rad/s: the co-simulation diverged "
+              "(smaller step, or another layout; docs/coupling.md)", file=sys.stderr)
     rt = summary.get("real_time_factor")
     print(f"{summary.get('scenario') or summary.get('ssp')}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real time)" if rt else r.message)
     if "onset" in summary:

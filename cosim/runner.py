@@ -9,6 +9,8 @@ import sys
 from pathlib import Path
 
 
+import numpy as np
+
 from fmu_build.build import DEFAULT_DIR, FMU_NAMES
 from fmu_build.physics import metrics
 
@@ -30,6 +32,21 @@ def ensure_fmus(build_dir=DEFAULT_DIR, log=print):
     if missing:
         log(f"building FMUs {missing} into {build_dir}")
         build_all(build_dir, names=missing)
+
+
+# largest communication steps at which the coupling study (docs/coupling.md) found each cut stable [s]
+STABLE_STEP = {("rig", "jacobi"): 1e-2, ("rig", "gauss-seidel"): 1e-2, ("rig_pi", "jacobi"): 1e-3,
+               ("rig_pi", "gauss-seidel"): 1e-3, ("components", "jacobi"): 2.5e-4,
+               ("components", "gauss-seidel"): 2e-3}
+
+
+def stability_warning(layout, algorithm, step):
+    """A sentence when the coupling study found this layout unstable at this step, else None."""
+    lim = STABLE_STEP.get((layout, algorithm))
+    if lim is not None and step > lim * (1 + 1e-9):
+        return (f"layout {layout!r} with {algorithm} was unstable above {lim:g} s in the coupling study "
+                f"(docs/coupling.md); step {step:g} s will likely diverge")
+    return None
 
 
 def system_for(sc: Scenario, layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR, step_multiples=None):
@@ -82,6 +99,11 @@ def summarize(csv_path, sc: Scenario, result, system):
            "failed_instance": result.error.instance if result.error else None,
            "failed_at": result.error.time if result.error else None,
            "log": [m for _, _, m in result.error.log][-10:] if result.error else []}
+    wt_key = next((k for k in d if k.endswith(".w_td")), None)
+    if wt_key is not None and t.size > 2:
+        late = t > min(1.0, t[-1] / 2)
+        dev = float(np.nanmax(np.abs(d[wt_key][late] - sc.params.w_ref))) if late.any() else 0.0
+        out["diverged"] = bool(not np.isfinite(dev) or dev > 1.0)   # the top drive left w_ref +- 1 rad/s
     if wb_key is not None and t.size > 2:
         w_ref = sc.params.w_ref
         wb = d[wb_key]

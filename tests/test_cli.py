@@ -45,3 +45,15 @@ def test_failing_run_exits_nonzero_with_the_reason(tmp_path):
                    .replace('name = "baseline"', 'name = "bad"') + '\n[parameters]\nJ_bit = -1.0\n')
     r = drillsim("run", str(bad), "--out", str(tmp_path))
     assert r.returncode == 2 and "J_bit must be > 0" in r.stderr
+
+
+def test_unstable_layout_and_divergence_are_flagged(tmp_path):
+    """The coupling study's limits are known: a step beyond them is warned about before the run, and a run
+    whose top drive leaves its set-point is flagged as diverged in the summary and on stderr."""
+    import json
+    r = drillsim("run", "baseline", "--layout", "rig_pi", "--step", "0.01", "--out", str(tmp_path), "--no-plot")
+    assert "unstable above 0.001 s" in r.stderr and "diverged" in r.stderr
+    assert json.loads((tmp_path / "baseline_summary.json").read_text())["diverged"] is True
+    ok = drillsim("run", "baseline", "--out", str(tmp_path / "ok"), "--no-plot")
+    assert "warning" not in ok.stderr
+    assert json.loads((tmp_path / "ok" / "baseline_summary.json").read_text())["diverged"] is False
