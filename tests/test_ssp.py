@@ -58,16 +58,22 @@ def test_import_runs_the_same_system(exported, tmp_path):
         np.testing.assert_array_equal(got[k], direct[k], err_msg=k)
 
 
+def _tool_run(tool, ssp, stop, signals, out):
+    """Run ``python -m cosim.<tool>`` on an SSP (in its own process) and read its full-precision CSV."""
+    p = subprocess.run([sys.executable, "-m", f"cosim.{tool}", str(ssp), "0.01", str(stop), str(out), *signals],
+                       capture_output=True, text=True, timeout=600)
+    assert out.exists() and p.returncode == 0, p.stdout[-1500:] + p.stderr[-1500:]
+    return read_csv(out)
+
+
+SIGNALS = ("rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau")
+
+
 def test_ecos_runs_our_ssp_and_agrees(exported):
     """ecos (C++ master, in-process through ecospy) on the exported SSP vs our master, Jacobi, same step."""
     ssp, direct, d = exported
-    out = d / "ecos.csv"
-    p = subprocess.run([sys.executable, "-m", "cosim.ecos_run", str(ssp), "0.01", "20", str(out),
-                        "rig::w_bit", "rig::w_td", "rig::tau_td", "bit::tau"], capture_output=True, text=True,
-                       timeout=600)
-    assert out.exists() and p.returncode == 0, p.stdout[-1500:] + p.stderr[-1500:]
-    e = read_csv(out)
-    for k in ("rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau"):
+    e = _tool_run("ecos_run", ssp, 20, [k.replace(".", "::") for k in SIGNALS], d / "ecos.csv")
+    for k in SIGNALS:
         scale = max(np.max(np.abs(direct[k])), 1e-12)
         assert np.max(np.abs(e[k] - direct[k])) <= 1e-9 * scale, k
 
@@ -99,15 +105,10 @@ def test_export_refuses_what_ssp_cannot_hold(fmudir, tmp_path):
 def test_libcosim_runs_our_ssp_and_agrees(exported):
     """libcosim (OSP, through libcosimpy) on the exported SSP vs our master, Jacobi, same step: 1e-9 relative."""
     ssp, direct, d = exported
-    out = d / "libcosim.csv"
-    p = subprocess.run([sys.executable, "-m", "cosim.libcosim_run", str(ssp), "0.01", "20", str(out),
-                        "rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau"], capture_output=True, text=True,
-                       timeout=600)
-    assert out.exists() and p.returncode == 0, p.stdout[-1500:] + p.stderr[-1500:]
-    e = read_csv(out)
+    e = _tool_run("libcosim_run", ssp, 20, SIGNALS, d / "libcosim.csv")
     n = e["time"].size
     np.testing.assert_allclose(e["time"], direct["time"][1:n + 1], rtol=1e-12)
-    for k in ("rig.w_bit", "rig.w_td", "rig.tau_td", "bit.tau"):
+    for k in SIGNALS:
         scale = max(np.max(np.abs(direct[k])), 1e-12)
         assert np.max(np.abs(e[k] - direct[k][1:n + 1])) <= 1e-9 * scale, k
 
