@@ -2,14 +2,24 @@
 
 Each FMU ships its slave script (unique module name = model name) and the ``fmu_build`` package under the
 same import name it has in the repo, plus ``requirements.txt`` (numpy, scipy) in ``resources/``.
+
+On Linux the FMU's binary ``binaries/linux64/<name>.so`` is drillsim's status adapter
+(``fmu_build/adapter/status_adapter.c``, compiled here with the C compiler ``$CC`` or ``cc``), and pythonfmu's
+library sits beside it as ``<name>_pythonfmu.so``: the adapter turns the slave's reported failures into
+fmi2Error (pythonfmu 0.7 would say fmi2Fatal or fmi2Discard) and passes error messages to the host even with
+debug logging off. Without a C compiler the build keeps pythonfmu's binary and warns.
 """
 from __future__ import annotations
 
+import os
 import shutil
+import subprocess
 import tempfile
+import warnings
+import zipfile
 from pathlib import Path
 
-__all__ = ["FMU_NAMES", "build", "build_all", "DEFAULT_DIR"]
+__all__ = ["FMU_NAMES", "build", "build_all", "DEFAULT_DIR", "compile_adapter"]
 
 HERE = Path(__file__).resolve().parent
 SLAVES = HERE / "slaves"
@@ -24,7 +34,47 @@ def _package_copy(tmp: Path) -> Path:
     return dst
 
 
-def build(name: str, dest=DEFAULT_DIR) -> Path:
+ADAPTER_SRC = HERE / "adapter" / "status_adapter.c"
+
+
+def compile_adapter(out_dir) -> Path | None:
+    """Compile the status adapter into ``out_dir``; ``None`` (with a warning) when no C compiler works."""
+    import fmpy
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    out = Path(out_dir) / "status_adapter.so"
+    if not cc:
+        warnings.warn("no C compiler (cc, gcc or $CC) found: the FMUs keep pythonfmu's binary, which reports an "
+                      "invalid parameter or input as fmi2Fatal/fmi2Discard instead of fmi2Error", stacklevel=2)
+        return None
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-std=c99", "-D_GNU_SOURCE",
+           "-I", str(Path(fmpy.__file__).parent / "c-code"), str(ADAPTER_SRC), "-o", str(out), "-ldl"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        warnings.warn(f"compiling the status adapter failed ({' '.join(cmd)}):\n{r.stderr}\nthe FMUs keep "
+                      "pythonfmu's binary (fmi2Fatal/fmi2Discard instead of fmi2Error)", stacklevel=2)
+        return None
+    return out
+
+
+def _install_adapter(fmu: Path, adapter: Path, model_identifier: str):
+    """Put the adapter in as ``binaries/linux64/<id>.so``, pythonfmu's library beside it as ``<id>_pythonfmu.so``."""
+    own = f"binaries/linux64/{model_identifier}.so"
+    tmp = fmu.with_suffix(".fmu.tmp")
+    with zipfile.ZipFile(fmu) as src, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as dst:
+        names = src.namelist()
+        if own not in names:
+            raise RuntimeError(f"{fmu.name}: pythonfmu wrote no {own}; entries: {names}")
+        for item in src.infolist():
+            data = src.read(item.filename)
+            if item.filename == own:
+                item.filename = f"binaries/linux64/{model_identifier}_pythonfmu.so"
+            dst.writestr(item, data)
+        dst.write(adapter, own)
+    tmp.replace(fmu)
+
+
+def build(name: str, dest=DEFAULT_DIR, adapter="compile") -> Path:
+    """Build one FMU; return its path. ``adapter``: ``"compile"``, a compiled adapter's path, or ``None``."""
     """Build one FMU; return its path."""
     from pythonfmu.builder import FmuBuilder
     from .slaves.base import MODEL_OPTIONS
@@ -35,12 +85,19 @@ def build(name: str, dest=DEFAULT_DIR) -> Path:
     with tempfile.TemporaryDirectory(prefix="drillsim_build_") as td:
         pkg = _package_copy(Path(td))
         script = pkg / "slaves" / f"{name}.py"
-        return Path(FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg, HERE / "requirements.txt"],
-                                         **MODEL_OPTIONS))
+        fmu = Path(FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg, HERE / "requirements.txt"],
+                                        **MODEL_OPTIONS))
+        if adapter == "compile":
+            adapter = compile_adapter(td)
+        if adapter is not None:
+            _install_adapter(fmu, Path(adapter), name)
+        return fmu
 
 
 def build_all(dest=DEFAULT_DIR, names=FMU_NAMES):
-    return [build(n, dest) for n in names]
+    with tempfile.TemporaryDirectory(prefix="drillsim_adapter_") as td:
+        adapter = compile_adapter(td)
+        return [build(n, dest, adapter=adapter) for n in names]
 
 
 if __name__ == "__main__":

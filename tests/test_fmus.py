@@ -153,7 +153,7 @@ def test_invalid_parameter_fails_initialization_with_message(fmus, name, param, 
     inst = Instance(load_fmu(fmus[name]), f"bad_{name}")
     with pytest.raises(FmuError) as e:
         start(inst, **{param: value})
-    assert e.value.call == "fmi2ExitInitializationMode" and e.value.status in ("error", "fatal")
+    assert e.value.call == "fmi2ExitInitializationMode" and e.value.status == "error"
     for w in words:
         assert w in str(e.value), str(e.value)
     # the host survives: a fresh instance of the same FMU still runs
@@ -167,14 +167,52 @@ def test_invalid_parameter_fails_initialization_with_message(fmus, name, param, 
 def test_nonfinite_input_fails_the_step_with_message(fmus, name, inp):
     inst = start(Instance(load_fmu(fmus[name]), f"nan_{name}"))
     step(inst, 0)
+    saved = inst.fmu.getFMUstate()
+    good = inst.get(inp)
     inst.set(inp, float("nan"))
     with pytest.raises(FmuError) as e:
         step(inst, 1)
-    assert e.value.call == "fmi2DoStep" and e.value.status in ("discard", "error")
+    assert e.value.call == "fmi2DoStep" and e.value.status == "error"
     assert f"{inp} must be finite" in str(e.value) and "t = 0.001" in str(e.value)
-    inst.set(inp, 0.0)                 # recoverable: the next step with a good input works
+    # FMI 2.0's way on after fmi2Error: restore a saved state; the instance then steps as before
+    inst.fmu.setFMUstate(saved)
+    inst.fmu.freeFMUstate(saved)
+    assert inst.get(inp) == good
     step(inst, 1)
     inst.free()
+
+
+def test_status_adapter_is_the_binary_and_pythonfmu_beside_it(fmus):
+    import zipfile
+    for name, path in fmus.items():
+        names = zipfile.ZipFile(path).namelist()
+        assert f"binaries/linux64/{name}.so" in names and f"binaries/linux64/{name}_pythonfmu.so" in names
+
+
+def test_error_message_reaches_host_with_debug_logging_off(fmus):
+    """FMI 2.0's loggingOn switches debug logging; an error and its reason must reach the host regardless."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+    md = read_model_description(fmus["DCMotor"])
+    got = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: got.append((status, msg.decode())))
+    cb.allocateMemory, cb.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(fmus["DCMotor"]),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="quiet")
+    f.freeLibrary = lambda: None
+    f.instantiate(loggingOn=False, callbacks=cb)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    f.setReal([vr["R_arm"]], [-2.0])
+    from fmpy.fmi1 import FMICallException
+    with pytest.raises(FMICallException) as e:
+        f.exitInitializationMode()
+    assert e.value.status == 3, f"status {e.value.status}, log {got}"
+    assert any(s == 3 and "R_arm must be > 0" in m and "-2.0" in m for s, m in got), got
+    assert not any("Fatal py exception" in m for _, m in got), got
+    f.freeInstance()
 
 
 def test_two_dc_motors_independent_and_all_fmus_together(fmus):
@@ -257,3 +295,44 @@ def test_component_system_converges_to_the_reference(fmus, paper):
     # first order in the communication step: halving it halves the error
     assert errs[1][0] < 0.6 * errs[0][0] and errs[1][1] < 0.6 * errs[0][1], errs
     assert errs[1][1] < 2e-4, errs
+
+
+FAIL_AND_FREE = r'''
+import gc, os, sys
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+path = sys.argv[1]
+md = read_model_description(path)
+d = extract(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+failed = 0
+for k in range(40):
+    f = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=f"bad{k}")
+    f.freeLibrary = lambda: None
+    f.instantiate()
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.setReal([vr["R_arm"]], [-2.0])
+    try:
+        f.exitInitializationMode()
+    except FMICallException as e:
+        failed += e.status == 3
+    f.freeInstance()
+    gc.collect()
+    junk = [dict(a=i) for i in range(20000)]
+print("cycles with fmi2Error:", failed, flush=True)
+os._exit(0)
+'''
+
+
+def test_failed_initializations_do_not_corrupt_the_host(fmus, tmp_path):
+    """40 instances failing at exitInitializationMode, each freed: the host's heap stays sound (pythonfmu 0.7's
+    exception path broke it within 5 cycles, which is why the slaves fail by logging, not by raising)."""
+    script = tmp_path / "fail_and_free.py"
+    script.write_text(FAIL_AND_FREE)
+    r = subprocess.run([sys.executable, str(script), str(fmus["DCMotor"])], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "cycles with fmi2Error: 40" in r.stdout, r.stdout + r.stderr

@@ -132,7 +132,7 @@ def test_failing_fmu_stops_cleanly_and_names_instance_time_reason(fmudir, tmp_pa
     csv = tmp_path / "r.csv"
     r = run(s, writers=[CsvWriter(csv)])
     assert not r.success
-    assert r.error.instance == "rig" and r.error.time == pytest.approx(5.0) and r.error.status == "discard"
+    assert r.error.instance == "rig" and r.error.time == pytest.approx(5.0) and r.error.status == "error"
     assert "mu_brk must be >= 0" in r.message and "-1.0" in r.message
     d = read_csv(csv)
     assert d["time"][-1] == pytest.approx(5.0)      # everything up to the failure is written

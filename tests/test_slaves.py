@@ -30,10 +30,12 @@ def test_rig_slave_is_the_physics_stepper(paper):
 def test_invalid_parameter_logged_at_initialization():
     s = DrillingRig(instance_name="rig")
     s.J_bit = -1.0
-    with pytest.raises(ValueError):
-        s.exit_initialization_mode()
-    msg = s.log_queue[-1].msg
-    assert "J_bit" in msg and "> 0" in msg and "-1.0" in msg
+    s.exit_initialization_mode()            # fails by logging (the adapter makes it fmi2Error), never raises
+    last = s.log_queue[-1]
+    assert last.category == "logStatusError" and int(last.status) == 3
+    assert "J_bit" in last.msg and "> 0" in last.msg and "-1.0" in last.msg
+    assert s.do_step(0.0, 1e-3) is False     # an instance that did not initialize refuses to step, saying why
+    assert "exitInitializationMode did not succeed" in s.log_queue[-1].msg and "J_bit" in s.log_queue[-1].msg
 
 
 def test_nonfinite_input_discards_step_and_keeps_state():

@@ -6,12 +6,17 @@ A slave lists its variables in ``VARIABLES`` (see :class:`V`); this base registe
 complete ``InitialUnknowns`` (pythonfmu 0.7 writes neither), and the model options (state capture,
 serialization, no external tool).
 
-Errors (pythonfmu 0.7 maps a Python exception to fmi2Fatal and ``do_step() -> False`` to fmi2Discard; it has
-no way to return fmi2Error):
-- an invalid parameter found at ``exitInitializationMode`` is logged (status error, naming the variable, the
-  rule and the value) and the call fails (fmi2Fatal from pythonfmu);
-- a non-finite input or an invalid tunable parameter at a step is logged and ``fmi2DoStep`` returns
-  fmi2Discard; the instance keeps its last good state.
+Errors: the slave logs the failure (status error, category ``logStatusError``, naming the variable, the rule
+and the value) and never raises into pythonfmu (pythonfmu 0.7's path for a Python exception corrupts the host's
+heap after a few calls). drillsim's status adapter in front of pythonfmu (``fmu_build/adapter``) makes every
+call in which the slave logged an error return fmi2Error:
+- an invalid parameter found at ``exitInitializationMode`` fails that call; the instance stays uninitialized
+  and every later ``doStep`` fails with the same reason;
+- a non-finite input or an invalid tunable parameter fails ``fmi2DoStep``; the instance keeps its last good
+  state, so a host may restore a saved FMU state (or fix the input) and go on;
+- an unexpected exception inside the model is reported the same way, with its type and message.
+Without the adapter (no C compiler at build time; the win64 binary) pythonfmu returns fmi2OK for the failed
+initialization and fmi2Discard for each failed step, with the same messages when debug logging is on.
 
 State: ``_get_fmu_state`` captures every registered variable plus ``internal_state()`` (the integrator's
 state vector, mode flags, counters); serialization is JSON with floats written by ``repr``, so a restored
@@ -88,6 +93,7 @@ class SlaveBase(Fmi2Slave):
             self._register(v)
         self._ready = False
         self._failed = None
+        self._init_failure = None
 
     # ----- variables -----
     def _register(self, v: V):
@@ -149,7 +155,8 @@ class SlaveBase(Fmi2Slave):
         return P
 
     def fail(self, msg):
-        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error)
+        """Fail the current FMI call: the adapter turns this log line (category logStatusError) into fmi2Error."""
+        self.log(f"{self.instance_name}: {msg}", Fmi2Status.error, category="logStatusError")
         self._failed = msg
 
     # ----- FMI life cycle -----
@@ -160,9 +167,12 @@ class SlaveBase(Fmi2Slave):
                 self.setup()
             except ValueError as e:
                 problems = [str(e)]
+            except Exception as e:               # a bug, but still one instance's error, not the host's crash
+                problems = [f"{type(e).__name__} while building the model: {e}"]
         if problems:
             self.fail("invalid parameters: " + "; ".join(problems))
-            raise ValueError("; ".join(problems))
+            self._init_failure = self._failed
+            return
         self._prepare_checks()
         self._ready = True
 
@@ -209,7 +219,8 @@ class SlaveBase(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         if not self._ready:
-            self.fail("doStep called before exitInitializationMode succeeded")
+            self.fail("doStep refused: exitInitializationMode did not succeed"
+                      + (f" ({self._init_failure})" if self._init_failure else ""))
             return False
         if not (step_size > 0 and math.isfinite(step_size)):
             self.fail(f"communication step must be a finite number > 0 s, got {step_size!r}")
@@ -228,6 +239,9 @@ class SlaveBase(Fmi2Slave):
             self.step(current_time, step_size)
         except (ValueError, ArithmeticError) as e:
             self.fail(f"at t = {current_time!r} s: {e}")
+            return False
+        except Exception as e:                   # a bug, but still one instance's error, not the host's crash
+            self.fail(f"at t = {current_time!r} s: {type(e).__name__} in the model step: {e}")
             return False
         self.tunable_changed = False
         return True

@@ -1,0 +1,278 @@
+/* drillsim status adapter: the binary of each drillsim FMU on Linux, in front of pythonfmu's.
+ *
+ * Why: pythonfmu 0.7 returns fmi2Fatal for every Python exception and fmi2Discard for a failed doStep, and it
+ * forwards log messages to the host only while debug logging is on.  FMI 2.0 keeps fmi2Fatal for "the model
+ * computations of all instances are corrupted"; an invalid parameter or a NaN input is an fmi2Error of one
+ * instance, and its message must reach the host whether or not debug logging is on.
+ *
+ * What: this library is binaries/linux64/<modelIdentifier>.so.  At the first fmi2Instantiate it loads
+ * pythonfmu's library from beside itself (<modelIdentifier>_pythonfmu.so) and forwards every FMI call to it
+ * unchanged, with three exceptions:
+ *   1. a call during which the slave logged with category "logStatusError" returns fmi2Error.  That log line is
+ *      how drillsim's slaves fail a call (naming the variable, the rule and the value): they do not raise,
+ *      because pythonfmu 0.7's path for a Python exception corrupts the host's heap after a few calls.  Should
+ *      a slave raise after logging its error, pythonfmu's generic "Fatal py exception encountered" line is
+ *      dropped and the call still returns fmi2Error;
+ *   2. pythonfmu always gets debug logging on; this adapter filters instead: messages of status fmi2Warning or
+ *      worse always reach the host, the others only while the host has debug logging on (and, when it named
+ *      categories in fmi2SetDebugLogging, only those categories);
+ *   3. a '%' in a message is doubled before it reaches the host, which may treat the message as a format.
+ * Every other status, value and state passes through untouched.  pythonfmu's library is never unloaded
+ * (pythonfmu 0.7 cannot be unloaded and loaded again in one process safely).
+ */
+#include <dlfcn.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+
+/* The FMI 2.0 co-simulation functions pythonfmu exports, in the order of the standard. */
+#define DRILLSIM_FORWARDED(X) \
+    X(fmi2SetDebugLogging) X(fmi2Instantiate) X(fmi2FreeInstance) X(fmi2SetupExperiment) \
+    X(fmi2EnterInitializationMode) X(fmi2ExitInitializationMode) X(fmi2Terminate) X(fmi2Reset) \
+    X(fmi2GetReal) X(fmi2GetInteger) X(fmi2GetBoolean) X(fmi2GetString) \
+    X(fmi2SetReal) X(fmi2SetInteger) X(fmi2SetBoolean) X(fmi2SetString) \
+    X(fmi2GetFMUstate) X(fmi2SetFMUstate) X(fmi2FreeFMUstate) X(fmi2SerializedFMUstateSize) \
+    X(fmi2SerializeFMUstate) X(fmi2DeSerializeFMUstate) X(fmi2GetDirectionalDerivative) \
+    X(fmi2SetRealInputDerivatives) X(fmi2GetRealOutputDerivatives) X(fmi2DoStep) X(fmi2CancelStep) \
+    X(fmi2GetStatus) X(fmi2GetRealStatus) X(fmi2GetIntegerStatus) X(fmi2GetBooleanStatus) \
+    X(fmi2GetStringStatus)
+
+static struct {
+    void *lib;
+#define DRILLSIM_SLOT(name) name##TYPE *name;
+    DRILLSIM_FORWARDED(DRILLSIM_SLOT)
+#undef DRILLSIM_SLOT
+} inner;
+
+typedef struct {
+    fmi2Component inner;
+    fmi2CallbackFunctions host;  /* what the host gave us */
+    fmi2CallbackFunctions own;   /* what pythonfmu gets (it keeps the pointer for the instance's life) */
+    int debug;                   /* host has debug logging on */
+    size_t n_categories;         /* host's category filter (0: all) */
+    char **categories;
+    int flagged;                 /* the slave logged a logStatusError during the current call */
+} Adapter;
+
+static const char *FATAL_PY = "Fatal py exception encountered";
+
+/* Load pythonfmu's library from beside this one; NULL on success, else why not (static buffer). */
+static const char *load_inner(void) {
+    static char why[4096];
+    Dl_info info;
+    char path[4096];
+    const char *slash, *dot;
+    size_t stem;
+    if (inner.lib) return NULL;
+    if (!dladdr((void *)&fmi2Instantiate, &info) || !info.dli_fname) return "drillsim adapter: dladdr failed";
+    slash = strrchr(info.dli_fname, '/');
+    dot = strrchr(info.dli_fname, '.');
+    stem = (dot && (!slash || dot > slash)) ? (size_t)(dot - info.dli_fname) : strlen(info.dli_fname);
+    if (stem + 32 > sizeof path) return "drillsim adapter: library path too long";
+    memcpy(path, info.dli_fname, stem);
+    strcpy(path + stem, "_pythonfmu.so");
+    inner.lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!inner.lib) {
+        snprintf(why, sizeof why, "drillsim adapter: cannot load pythonfmu's library %s: %s", path, dlerror());
+        return why;
+    }
+#define DRILLSIM_LOAD(name) \
+    inner.name = (name##TYPE *)dlsym(inner.lib, #name); \
+    if (!inner.name) { snprintf(why, sizeof why, "drillsim adapter: %s has no %s", path, #name); return why; }
+    DRILLSIM_FORWARDED(DRILLSIM_LOAD)
+#undef DRILLSIM_LOAD
+    return NULL;
+}
+
+static int wanted(const Adapter *a, fmi2Status status, fmi2String category) {
+    size_t i;
+    if (status >= fmi2Warning && status != fmi2Pending) return 1;
+    if (!a->debug) return 0;
+    if (a->n_categories == 0) return 1;
+    for (i = 0; i < a->n_categories; i++)
+        if (category && strcmp(category, a->categories[i]) == 0) return 1;
+    return 0;
+}
+
+/* pythonfmu passes each message as the format with no arguments; the host gets it with any '%' doubled. */
+static void adapter_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                           fmi2String message, ...) {
+    Adapter *a = (Adapter *)env;
+    const char *p;
+    char *escaped, *q;
+    size_t n = 0;
+    if (!a) return;
+    if (category && strcmp(category, "logStatusError") == 0) a->flagged = 1;
+    if (a->flagged && status == fmi2Fatal && message && strncmp(message, FATAL_PY, strlen(FATAL_PY)) == 0)
+        return;                                   /* replaced by the slave's own message and fmi2Error */
+    if (!a->host.logger || !wanted(a, status, category)) return;
+    if (a->flagged && status == fmi2Fatal) status = fmi2Error;
+    if (!message) message = "";
+    for (p = message; *p; p++) n += (*p == '%');
+    if (n == 0) {
+        a->host.logger(a->host.componentEnvironment, name, status, category, message);
+        return;
+    }
+    escaped = (char *)malloc(strlen(message) + n + 1);
+    if (!escaped) return;
+    for (p = message, q = escaped; *p; p++) {
+        *q++ = *p;
+        if (*p == '%') *q++ = '%';
+    }
+    *q = '\0';
+    a->host.logger(a->host.componentEnvironment, name, status, category, escaped);
+    free(escaped);
+}
+
+static fmi2Status finish(Adapter *a, fmi2Status s) {
+    if (a->flagged) s = fmi2Error;                  /* also when the slave raised after logging (fmi2Fatal) */
+    a->flagged = 0;
+    return s;
+}
+
+#define A ((Adapter *)c)
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
+                              const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn) {
+    Adapter *a;
+    const char *why = load_inner();
+    if (why) {
+        if (functions && functions->logger)
+            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError", why);
+        return NULL;
+    }
+    a = (Adapter *)calloc(1, sizeof *a);
+    if (!a) return NULL;
+    if (functions) a->host = *functions;
+    a->own = a->host;
+    a->own.logger = adapter_logger;
+    a->own.componentEnvironment = a;
+    a->debug = loggingOn == fmi2True;
+    a->inner = inner.fmi2Instantiate(name, type, guid, resources, &a->own, visible, fmi2True);
+    if (!a->inner) {
+        free(a);
+        return NULL;
+    }
+    return a;
+}
+
+static void free_categories(Adapter *a) {
+    size_t i;
+    for (i = 0; i < a->n_categories; i++) free(a->categories[i]);
+    free(a->categories);
+    a->categories = NULL;
+    a->n_categories = 0;
+}
+
+void fmi2FreeInstance(fmi2Component c) {
+    if (!c) return;
+    inner.fmi2FreeInstance(A->inner);
+    free_categories(A);
+    free(A);
+}
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[]) {
+    size_t i;
+    free_categories(A);
+    A->debug = loggingOn == fmi2True;
+    if (A->debug && n > 0 && categories) {
+        A->categories = (char **)calloc(n, sizeof(char *));
+        if (!A->categories) return fmi2Error;
+        for (i = 0; i < n; i++) {
+            A->categories[i] = strdup(categories[i] ? categories[i] : "");
+            if (!A->categories[i]) return fmi2Error;
+            A->n_categories = i + 1;
+        }
+    }
+    return inner.fmi2SetDebugLogging(A->inner, fmi2True, 0, NULL);   /* the adapter filters */
+}
+
+/* Forward a call; the status rule of the header applies to every one. */
+#define DRILLSIM_CALL(expr) do { A->flagged = 0; return finish(A, (expr)); } while (0)
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real t0,
+                               fmi2Boolean stopDefined, fmi2Real t1) {
+    DRILLSIM_CALL(inner.fmi2SetupExperiment(A->inner, tolDefined, tol, t0, stopDefined, t1));
+}
+fmi2Status fmi2EnterInitializationMode(fmi2Component c) { DRILLSIM_CALL(inner.fmi2EnterInitializationMode(A->inner)); }
+fmi2Status fmi2ExitInitializationMode(fmi2Component c) { DRILLSIM_CALL(inner.fmi2ExitInitializationMode(A->inner)); }
+fmi2Status fmi2Terminate(fmi2Component c) { DRILLSIM_CALL(inner.fmi2Terminate(A->inner)); }
+fmi2Status fmi2Reset(fmi2Component c) { DRILLSIM_CALL(inner.fmi2Reset(A->inner)); }
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
+    DRILLSIM_CALL(inner.fmi2GetReal(A->inner, vr, n, v));
+}
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Integer v[]) {
+    DRILLSIM_CALL(inner.fmi2GetInteger(A->inner, vr, n, v));
+}
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Boolean v[]) {
+    DRILLSIM_CALL(inner.fmi2GetBoolean(A->inner, vr, n, v));
+}
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
+    DRILLSIM_CALL(inner.fmi2GetString(A->inner, vr, n, v));
+}
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    DRILLSIM_CALL(inner.fmi2SetReal(A->inner, vr, n, v));
+}
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
+    DRILLSIM_CALL(inner.fmi2SetInteger(A->inner, vr, n, v));
+}
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Boolean v[]) {
+    DRILLSIM_CALL(inner.fmi2SetBoolean(A->inner, vr, n, v));
+}
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2String v[]) {
+    DRILLSIM_CALL(inner.fmi2SetString(A->inner, vr, n, v));
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { DRILLSIM_CALL(inner.fmi2GetFMUstate(A->inner, s)); }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { DRILLSIM_CALL(inner.fmi2SetFMUstate(A->inner, s)); }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { DRILLSIM_CALL(inner.fmi2FreeFMUstate(A->inner, s)); }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *size) {
+    DRILLSIM_CALL(inner.fmi2SerializedFMUstateSize(A->inner, s, size));
+}
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte bytes[], size_t size) {
+    DRILLSIM_CALL(inner.fmi2SerializeFMUstate(A->inner, s, bytes, size));
+}
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte bytes[], size_t size, fmi2FMUstate *s) {
+    DRILLSIM_CALL(inner.fmi2DeSerializeFMUstate(A->inner, bytes, size, s));
+}
+
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu,
+                                        const fmi2ValueReference z[], size_t nz, const fmi2Real du[],
+                                        fmi2Real dz[]) {
+    DRILLSIM_CALL(inner.fmi2GetDirectionalDerivative(A->inner, u, nu, z, nz, du, dz));
+}
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                       const fmi2Integer order[], const fmi2Real v[]) {
+    DRILLSIM_CALL(inner.fmi2SetRealInputDerivatives(A->inner, vr, n, order, v));
+}
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
+                                        const fmi2Integer order[], fmi2Real v[]) {
+    DRILLSIM_CALL(inner.fmi2GetRealOutputDerivatives(A->inner, vr, n, order, v));
+}
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetPrior) {
+    DRILLSIM_CALL(inner.fmi2DoStep(A->inner, t, h, noSetPrior));
+}
+fmi2Status fmi2CancelStep(fmi2Component c) { DRILLSIM_CALL(inner.fmi2CancelStep(A->inner)); }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind k, fmi2Status *v) {
+    DRILLSIM_CALL(inner.fmi2GetStatus(A->inner, k, v));
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind k, fmi2Real *v) {
+    DRILLSIM_CALL(inner.fmi2GetRealStatus(A->inner, k, v));
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind k, fmi2Integer *v) {
+    DRILLSIM_CALL(inner.fmi2GetIntegerStatus(A->inner, k, v));
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind k, fmi2Boolean *v) {
+    DRILLSIM_CALL(inner.fmi2GetBooleanStatus(A->inner, k, v));
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind k, fmi2String *v) {
+    DRILLSIM_CALL(inner.fmi2GetStringStatus(A->inner, k, v));
+}
