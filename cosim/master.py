@@ -318,6 +318,13 @@ def run(system: System, writers=(), progress=None) -> RunResult:
                                              for a in srcs))
         t_prog = [t_wall0]
 
+        def tick(k):
+            """The progress callback, about every 0.2 s of wall time (checked every 256 steps)."""
+            now = _time.perf_counter()
+            if now - t_prog[0] > 0.2:
+                progress(t0 + (k + 1) * h, system.stop_time, now - t_wall0)
+                t_prog[0] = now
+
         def step_done(k):
             """Bookkeeping after step k: the time reached, the recorded point, the progress callback."""
             res.t_end = t0 + (k + 1) * h
@@ -325,27 +332,23 @@ def run(system: System, writers=(), progress=None) -> RunResult:
             if (k + 1) % every == 0:
                 record(res.t_end, k + 1)
             if progress is not None and (k & 255) == 0:
-                now = _time.perf_counter()
-                if now - t_prog[0] > 0.2:
-                    progress(res.t_end, system.stop_time, now - t_wall0)
-                    t_prog[0] = now
+                tick(k)
 
-        fast = gs and not ev_steps and all(sl.m == 1 and not sl.gs_refresh and sl.plain for sl in seq)
-        if fast:
-            # the common case (single rate, Gauss-Seidel, no time events, inputs only from connections):
-            # the same pass as below with everything bound to locals
-            plan = [(sl, sl.c_set, sl.c_step, sl.c_get, sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val,
-                     sl.pick if sl.n_in else None, sl.c_out_vr, sl.n_out, sl.c_out_val, sl.out_start, sl.out_end)
-                    for sl in seq]
+        def fast_loop(plan, n_steps, done):
+            """The common case (single rate, Gauss-Seidel, no time events, inputs only from connections): the
+            same pass as the general loop below with everything bound to locals; ``done[0]``: steps completed.
+            An instance's inputs are set only when they changed (FMI: an input keeps its value until set)."""
             for k in range(n_steps):
                 t = t0 + k * h
-                for sl, cset, cstep, cget, comp, ivr, nin, ival, pick, ovr, nout, oval, a, b in plan:
+                for sl, cset, cstep, cget, comp, ivr, nin, ival, pick, ovr, nout, oval, a, b, last in plan:
                     cur[0] = sl
                     if nin:
-                        ival[:] = pick(values)
-                        st = cset(comp, ivr, nin, ival)
-                        if st > 1:
-                            raise FMICallException("fmi2SetReal", st)
+                        new = pick(values)
+                        if new != last[0]:
+                            ival[:] = last[0] = new
+                            st = cset(comp, ivr, nin, ival)
+                            if st > 1:
+                                raise FMICallException("fmi2SetReal", st)
                     st = cstep(comp, t, h, 1)
                     if st > 1:
                         raise FMICallException("fmi2DoStep", st)
@@ -354,7 +357,24 @@ def run(system: System, writers=(), progress=None) -> RunResult:
                         if st > 1:
                             raise FMICallException("fmi2GetReal", st)
                         values[a:b] = oval[:]
-                step_done(k)
+                done[0] = k + 1
+                if not (k + 1) % every:
+                    record(t0 + (k + 1) * h, k + 1)
+                if progress is not None and not k & 255:
+                    tick(k)
+
+        fast = gs and not ev_steps and all(sl.m == 1 and not sl.gs_refresh and sl.plain for sl in seq)
+        if fast:
+            plan = [(sl, sl.c_set, sl.c_step, sl.c_get, sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val,
+                     sl.pick if sl.n_in else None, sl.c_out_vr, sl.n_out, sl.c_out_val, sl.out_start, sl.out_end,
+                     [tuple(sl.c_in_val)])
+                    for sl in seq]
+            done = [0]
+            try:
+                fast_loop(plan, n_steps, done)
+            finally:                          # also on a failure: the steps completed before it
+                res.steps = done[0]
+                res.t_end = t0 + done[0] * h
             n_steps = 0                       # done: skip the general loop
         for k in range(n_steps):
             t = t0 + k * h

@@ -38,16 +38,19 @@ def test_invalid_parameter_logged_at_initialization():
     assert "exitInitializationMode did not succeed" in s.log_queue[-1].msg and "J_bit" in s.log_queue[-1].msg
 
 
-def test_nonfinite_input_discards_step_and_keeps_state():
+def test_nonfinite_input_fails_step_and_keeps_state():
     s = DrillString(instance_name="str")
     s.exit_initialization_mode()
-    s.tau_td = 1.0
+    s.set_real([vr(s, "tau_td")], [1.0])
     assert s.do_step(0.0, 1e-3)
     w = s.get_real([vr(s, "w_td")])
-    s.tau_td = float("inf")
+    s.set_real([vr(s, "tau_td")], [float("inf")])       # as a host sets it: fmi2SetReal
     assert s.do_step(1e-3, 1e-3) is False
     assert "tau_td must be finite" in s.log_queue[-1].msg and "t = 0.001" in s.log_queue[-1].msg
+    assert s.do_step(1e-3, 1e-3) is False               # still refused while the input is not finite
     assert s.get_real([vr(s, "w_td")]) == w
+    s.set_real([vr(s, "tau_td")], [1.0])
+    assert s.do_step(1e-3, 1e-3)
 
 
 def test_pi_slave_feedthrough_and_antiwindup():

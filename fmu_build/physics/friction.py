@@ -72,11 +72,12 @@ class SampaioWeber:
             w = min(max(aa - g * (tau_c + self.f * aa), lo), hi)
         c_v, f, drop = self.c_v, self.f, tau_brk - tau_c
         tol = 4 * 2.2e-16 * (aa + 1.0)
+        exp = math.exp
         for _ in range(100):
-            e = drop * math.exp(-c_v * w)
+            e = drop * exp(-c_v * w)
             F = w + g * (tau_c + e + f * w) - aa
             if abs(F) <= tol:
-                break
+                return sgn * w, sgn * (tau_c + e + f * w)
             if F > 0:
                 hi = w
             else:

@@ -147,7 +147,14 @@ class Stepper:
         self.law = make_friction(friction, p.c_v, p.f_visc, p.w_th)
         self.h_max = float(h_max)
         self.trapezoid = bool(trapezoid)
-        self.x = np.zeros(self.sys.nx)
+        # z = [x, tau_a, tau_b, u]: the state with the step's friction coefficients and inputs, so that one
+        # matrix-vector product M z = Phi x - gamma_f tau_a + gamma_r tau_b + Gamma u advances an internal step.
+        # Two buffers alternate (the product cannot be written over its operand); ``x`` is a view of the
+        # current one and is overwritten in place by later steps: copy it to keep it.
+        nz = self.sys.nx + 2 + N_INPUTS
+        self._z = [np.zeros(nz), np.zeros(nz)]
+        self._xz = [z[:self.sys.nx] for z in self._z]
+        self.x = self._xz[0]
         self.u = np.zeros(N_INPUTS)
         self.N_f = p.N_f
         self.tau_r = 0.0        # friction torque T_r of the last internal step [N m]
@@ -173,15 +180,21 @@ class Stepper:
         self.u = np.array(u, dtype=float)
 
     def _disc(self, h, mode):
-        """(Phi, Gamma, gamma_f, gamma_r, gamma_f - gamma_r, g_f, g_r) for (h, mode), cached."""
+        """(M, M's bit-speed row, gamma_f and gamma_r at the bit speed) for (h, mode), cached;
+        M = [Phi | -gamma_f | gamma_r | Gamma] acts on z = [x, tau_a, tau_b, u]."""
         key = (h, mode)
         d = self._cache.get(key)
         if d is None:
             if len(self._cache) > 64:
                 self._cache.clear()
             Phi, Gam, gf, gr = self.sys.discretize(h, mode)
-            iw = self.sys.iw_bit
-            d = self._cache[key] = (Phi, Gam, gf, gr, gf - gr, float(gf[iw]), float(gr[iw]))
+            nx, iw = self.sys.nx, self.sys.iw_bit
+            M = np.empty((nx, nx + 2 + N_INPUTS))
+            M[:, :nx] = Phi
+            M[:, nx] = -gf
+            M[:, nx + 1] = gr
+            M[:, nx + 2:] = Gam
+            d = self._cache[key] = (M, M[iw].copy(), float(gf[iw]), float(gr[iw]))
         return d
 
     def step(self, H):
@@ -195,53 +208,55 @@ class Stepper:
             m = max(1, math.ceil(H / self.h_max - 1e-9))
             mh = self._split[H] = (m, H / m)
         m, h = mh
-        sys, law, p = self.sys, self.law, self.p
+        sys, p = self.sys, self.p
         tau_brk = p.mu_brk * self.N_f * p.r_eff
         tau_c = p.mu_c * self.N_f * p.r_eff
-        iw = sys.iw_bit
+        nx, iw = sys.nx, sys.iw_bit
+        ja, jb, ju = nx, nx + 1, nx + 2          # positions of tau_a, tau_b and u in z
         wth = p.w_th
-        u = self.u
-        x = self.x
         trap = self.trapezoid
-        solve = law.solve
+        solve = self.law.solve
         tr = self.tau_r
-        gu = {}                                  # Gamma u per PI mode: u is constant over the step
-        if sys.with_pi:
-            kp, vmax, w_ref = p.kp, p.v_max, float(u[U_W_REF])
+        (za, zb), (xa, xb) = self._z, self._xz
+        if self.x is not xa:                     # the state was set from outside (set_state, a test)
+            xa[:] = self.x
+        za[ju:] = self.u
+        zb[ju:] = self.u
+        pi = sys.with_pi
+        if pi:
+            kp, vmax, w_ref = p.kp, p.v_max, float(self.u[U_W_REF])
             itd, ipi = sys.iw_td, sys.ix_pi
         have = None                              # the PI mode whose matrices are bound below
         for _ in range(m):
             mode = 0
-            if sys.with_pi:
-                v = kp * (w_ref - x[itd]) + x[ipi]
+            if pi:
+                v = kp * (w_ref - float(za[itd])) + float(za[ipi])
                 mode = 1 if v > vmax else (-1 if v < -vmax else 0)
             if mode != have:
-                Phi, Gam, gf, gr, gfr, gfw, grw = self._disc(h, mode)
+                M, row, gfw, grw = self._disc(h, mode)
                 have = mode
-            g = gu.get(mode)
-            if g is None:
-                uu = u
-                if mode:
-                    uu = u.copy()
-                    uu[U_V_TD] = mode * p.v_max
-                g = gu[mode] = Gam @ uu
-            xp = Phi @ x
-            xp += g
-            w0 = float(x[iw])
-            a = float(xp[iw])
+                if mode:                         # saturated: the PI's voltage is +-v_max through v_td's column
+                    za[ju + U_V_TD] = zb[ju + U_V_TD] = mode * vmax
+            w0 = float(za[iw])
+            za[ja] = za[jb] = 0.0
+            a = float(row.dot(za))               # bit speed at the end of the step without friction
             if trap and (w0 > wth or w0 < -wth):
                 # slip at the start: first-order hold of the friction torque (trapezoidal, 2nd order), kept
                 # only if the bit is still slipping the same way at the end of the step
                 w1, tr1 = solve(a - (gfw - grw) * tr, grw, tau_brk, tau_c, w0)
                 if (w1 > wth and w0 > 0) or (w1 < -wth and w0 < 0):
-                    xp -= gfr * tr + gr * tr1
-                    x, tr = xp, tr1
+                    za[ja], za[jb] = tr, tr - tr1    # -(gf - gr) tr - gr tr1
+                    M.dot(za, out=xb)
+                    tr = tr1
+                    za, zb, xa, xb = zb, za, xb, xa
                     continue
             # stick or a stick/slip transition in the step: backward Euler (L-stable on Eq. 8's branch)
             _, tr = solve(a, gfw, tau_brk, tau_c, w0)
-            xp -= gf * tr
-            x = xp
-        self.x = x
+            za[ja] = tr
+            M.dot(za, out=xb)
+            za, zb, xa, xb = zb, za, xb, xa
+        self._z, self._xz = [za, zb], [xa, xb]
+        self.x = xa
         self.tau_r = tr
 
     # ----- outputs -----

@@ -50,6 +50,7 @@ class BitTorqueController(SlaveBase):
     def setup(self):
         if not hasattr(self, "_t"):
             self._t = 0.0
+        self._peeked = None
         self._build()
 
     def _build(self):
@@ -69,14 +70,18 @@ class BitTorqueController(SlaveBase):
             if self.mode == "triggered":
                 self.ctrl.t_on, self.ctrl._prev = old.t_on, old._prev
 
+    def set_real(self, vrs, values):
+        self._peeked = None                       # an input or a tunable changed: evaluate again
+        super().set_real(vrs, values)
+
     def out_tau(self):
         if not self._ready:
             return 0.0
-        key = (self._t, self.w_bit, self.w_td, self.level, self.t_on, self.t_off)
-        if key != getattr(self, "_peeked", (None,))[0]:     # one evaluation per communication point
+        tau = self._peeked                        # one evaluation per communication point and input set
+        if tau is None:
             self._sync()
-            self._peeked = (key, self.ctrl.peek(self._t, self.w_bit, self.w_td))
-        return self._peeked[1]
+            tau = self._peeked = self.ctrl.peek(self._t, self.w_bit, self.w_td)
+        return tau
 
     def out_v(self):
         tau = self.out_tau()
@@ -89,7 +94,7 @@ class BitTorqueController(SlaveBase):
         self._sync()
         self.ctrl.commit(t, self.w_bit, self.w_td)
         self._t = t + h
-        self._peeked = (None,)
+        self._peeked = None
 
     def internal_state(self):
         c = self.ctrl
@@ -97,7 +102,7 @@ class BitTorqueController(SlaveBase):
 
     def set_internal_state(self, s):
         self._t = s["t"]
-        self._peeked = (None,)
+        self._peeked = None
         self._build()
         if self.mode == "triggered":
             self.ctrl.t_on, self.ctrl._prev = s["t_on"], s["prev"]

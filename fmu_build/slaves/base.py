@@ -24,6 +24,7 @@ instance continues bit-identically.
 """
 from __future__ import annotations
 
+import functools
 import json
 import math
 from dataclasses import dataclass, field
@@ -181,6 +182,8 @@ class SlaveBase(Fmi2Slave):
         self._tunables = [n for n, v in self._spec.items() if v.variability == "tunable"]
         self._tunable_vrs = {v.value_reference for v in self.vars.values() if v.name in self._tunables}
         self.tunable_changed = False
+        self._in_check = True                    # check the inputs at the next step (then only after a
+                                                 # setReal that brought a non-finite value)
 
     # Fast paths for the calls a master makes every step (pythonfmu's generic ones check each variable's type
     # in Python); a value reference that is not a Real falls back to pythonfmu, which raises its TypeError.
@@ -191,6 +194,8 @@ class SlaveBase(Fmi2Slave):
                 setattr(self, names[vr], v)
         except KeyError:
             super().set_real(vrs, values)
+        if sum(values) * 0.0 != 0.0:             # a nan or inf among them (or an overflowing sum: re-checked)
+            self._in_check = True
         if self._ready and not self.tunable_changed and not self._tunable_vrs.isdisjoint(vrs):
             self.tunable_changed = True          # checked (and applied) at the next step
 
@@ -211,9 +216,20 @@ class SlaveBase(Fmi2Slave):
 
     @property
     def _real_getters(self):
+        """value reference -> a function giving the value: the output's method itself where there is one
+        (not pythonfmu's getter, which looks it up by name on every call)."""
         d = self.__dict__.get("_rg")
         if d is None:
-            d = self._rg = {v.value_reference: v.getter for v in self.vars.values() if isinstance(v, Real)}
+            d = self._rg = {}
+            for v in self.vars.values():
+                if not isinstance(v, Real):
+                    continue
+                ex = self._spec[v.name].extra if v.name in self._spec else {}
+                if "getter" in ex:
+                    m = getattr(self, ex["getter"])
+                    d[v.value_reference] = m if ex.get("arg") is None else functools.partial(m, ex["arg"])
+                else:
+                    d[v.value_reference] = v.getter
         return d
 
 
@@ -225,11 +241,13 @@ class SlaveBase(Fmi2Slave):
         if not (step_size > 0 and math.isfinite(step_size)):
             self.fail(f"communication step must be a finite number > 0 s, got {step_size!r}")
             return False
-        for n in self._inputs:                   # fast path: every input finite
-            x = getattr(self, n)
-            if x - x != 0:
-                self.fail(f"at t = {current_time!r} s: " + "; ".join(self.check_values(self._inputs)))
-                return False
+        if self._in_check:
+            for n in self._inputs:
+                x = getattr(self, n)
+                if x - x != 0:
+                    self.fail(f"at t = {current_time!r} s: " + "; ".join(self.check_values(self._inputs)))
+                    return False
+            self._in_check = False
         if self.tunable_changed:                 # a tunable parameter was set: check its rule once
             problems = self.check_values(self._tunables)
             if problems:
@@ -277,7 +295,7 @@ class SlaveBase(Fmi2Slave):
             self.set_internal_state(state["internal"])
         self._ready = state["ready"]
         if self._ready:
-            self._prepare_checks()
+            self._prepare_checks()               # (inputs re-checked at the next step)
             self.tunable_changed = True      # re-check and re-apply the restored tunable values
 
     @staticmethod

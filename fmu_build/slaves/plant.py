@@ -97,6 +97,11 @@ class PlantSlave(SlaveBase):
             "tau_td": lambda: float((kt * st.x[s.ii_td] if s.td_motor else 0.0) + st.u[U_TAU_TD]),
             "tau_bm": lambda: float((kt * st.x[s.ii_bm] if dc else 0.0) + st.u[U_TAU_EXT]),
         }
+        # the fast getReal path calls these directly (not through the registered getter and state_output)
+        rg = self._real_getters
+        for v in self.vars.values():
+            if v.name in self._out_fns and v.value_reference in rg and v.name != "stuck":
+                rg[v.value_reference] = self._out_fns[v.name]
 
     def rig_params(self, **extra):
         vals = {k: getattr(self, k) for k in self.PARAMS}
