@@ -1,6 +1,6 @@
 """Benchmark: the master's overhead per communication step, and the paper scenario end to end.
 
-    .venv/bin/python benchmarks/bench_master.py [--steps 20000] [--hour]
+    .venv/bin/python benchmarks/bench_master.py [--steps 20000] [--rounds 3] [--hour]
 
 1. A two-FMU feedback system (SpeedController <-> DCMotor, both ours, cheap to step) run N steps by
    - our master (cosim.master.run),
@@ -154,6 +154,7 @@ def main():
     ap.add_argument("--steps", type=int, default=20000)
     ap.add_argument("--hour", action="store_true")
     ap.add_argument("--default-step", type=float, default=1e-2)
+    ap.add_argument("--rounds", type=int, default=3, help="turns each tool takes in part 1 (best kept)")
     a = ap.parse_args()
     d = ROOT / "build" / "bench_fmus"
     build_all(d)
@@ -163,10 +164,17 @@ def main():
             ("raw ctypes loop (floor)", lambda d, n: plain_fmpy(d, n, raw=True)), ("libcosim (libcosimpy)", libcosim),
             ("ecos (ecospy, in-process)", ecos)]
     res = {}
-    for name, f in rows:
-        # each tool in its own process: a tool that crashes (libcosim segfaults on pythonfmu FMUs in-process,
-        # see below) must not take the others with it
-        res[name] = _in_subprocess(f.__name__ if name != "raw ctypes loop (floor)" else "raw", d, n)
+    # each tool in its own process: a tool that crashes (libcosim segfaults on pythonfmu FMUs in-process,
+    # see below) must not take the others with it; the tools take turns over --rounds rounds and each keeps its
+    # best, so a slow spell of this shared VM hits them alike
+    for _ in range(a.rounds):
+        for name, f in rows:
+            r = _in_subprocess(f.__name__ if name != "raw ctypes loop (floor)" else "raw", d, n)
+            if isinstance(r, str):
+                res.setdefault(name, r)
+            elif not isinstance(res.get(name), float) or r < res[name]:
+                res[name] = r
+    for name, _ in rows:
         if isinstance(res[name], str):
             print(f"   {name:28s} FAILED: {res[name]}")
             res[name] = None
@@ -179,15 +187,15 @@ def main():
     for h, oi in ((1e-3, 1e-2), (1e-3, 1e-3), (a.default_step, a.default_step)):
         sc.output_interval = oi
         s = system_for(sc, step=h, build_dir=d)
-        walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")]).wall_s for _ in range(3)]
-        print(f"   step {h:g} s, recorded every {oi:g} s: {min(walls):.2f} s wall (best of 3), "
+        walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")]).wall_s for _ in range(5)]
+        print(f"   step {h:g} s, recorded every {oi:g} s: {min(walls):.2f} s wall (best of 5), "
               f"{40 / min(walls):.0f}x real time")
     # multi-rate: the plant at 1 ms, the (timed) bit controller at its natural 10 ms; identical results
     sc.output_interval = 1e-2
     s = system_for(sc, step=1e-3, build_dir=d, step_multiples={"bit": 10})
-    walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / "paper_mr.csv")]).wall_s for _ in range(3)]
+    walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / "paper_mr.csv")]).wall_s for _ in range(5)]
     print(f"   step 1 ms for the plant, 10 ms for the bit controller, recorded every 0.01 s: {min(walls):.2f} s "
-          f"wall (best of 3), {40 / min(walls):.0f}x real time")
+          f"wall (best of 5), {40 / min(walls):.0f}x real time")
     # the same scenario as an SSP in fmpy.ssp (FMPy's own SSP runner), 10 ms
     from cosim.ssp import export_ssp
     sc = load("bit_torque_15s")
