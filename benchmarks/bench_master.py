@@ -108,8 +108,12 @@ def libcosim(d, n):
     ex.connect_real_variables(im, vr[(im, "i")], ip, vr[(ip, "u_m")])
     ex.real_initial_value(ip, vr[(ip, "u_s")], 2.0)
     t0 = time.perf_counter()
-    ex.simulate_until(target_time=int(round(n * H * 1e9)))
-    return time.perf_counter() - t0
+    ok = ex.simulate_until(target_time=int(round(n * H * 1e9)))
+    w = time.perf_counter() - t0
+    reached = ex.status().current_time * 1e-9
+    if not ok or abs(reached - n * H) > H / 2:     # a run that stopped early must not pose as a fast one
+        raise RuntimeError(f"libcosim stopped at t = {reached} s of {n * H} s")
+    return w
 
 
 def ecos(d, n):
@@ -131,7 +135,10 @@ def ecos(d, n):
     t0 = time.perf_counter()
     sim.step(n)
     w = time.perf_counter() - t0
+    reached = sim.get_time()
     sim.terminate()
+    if abs(reached - n * H) > H / 2:                 # a run that stopped early must not pose as a fast one
+        raise RuntimeError(f"ecos stopped at t = {reached} s of {n * H} s")
     return w
 
 
@@ -167,10 +174,11 @@ def main():
     # each tool in its own process: a tool that crashes (libcosim segfaults on pythonfmu FMUs in-process,
     # see below) must not take the others with it; the tools take turns over --rounds rounds and each keeps its
     # best, so a slow spell of this shared VM hits them alike
-    for _ in range(a.rounds):
+    for rnd in range(a.rounds):
         for name, f in rows:
             r = _in_subprocess(f.__name__ if name != "raw ctypes loop (floor)" else "raw", d, n)
             if isinstance(r, str):
+                print(f"   (round {rnd + 1}: {name} failed: {r})")
                 res.setdefault(name, r)
             elif not isinstance(res.get(name), float) or r < res[name]:
                 res[name] = r
