@@ -70,6 +70,8 @@ def _install_adapter(fmu: Path, adapter: Path, model_identifier: str):
                 item.filename = f"binaries/linux64/{model_identifier}_pythonfmu.so"
             dst.writestr(item, data)
         dst.write(adapter, own)
+        # tells the slaves which platforms' binaries carry the adapter (elsewhere they fail by raising)
+        dst.writestr("resources/drillsim_status_adapter.txt", "linux64\n")
     tmp.replace(fmu)
 
 

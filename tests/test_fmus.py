@@ -336,3 +336,32 @@ def test_failed_initializations_do_not_corrupt_the_host(fmus, tmp_path):
                        timeout=300)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "cycles with fmi2Error: 40" in r.stdout, r.stdout + r.stderr
+
+
+WITHOUT_ADAPTER = r'''
+import os, sys
+sys.path.insert(0, os.getcwd())
+from cosim.fmi import FmuError, Instance, load_fmu
+inst = Instance(load_fmu(sys.argv[1]), "plain")
+inst.fmu.setupExperiment(startTime=0.0)
+inst.fmu.enterInitializationMode()
+inst.set("R_arm", -2.0)
+try:
+    inst.call("exitInitializationMode", inst.fmu.exitInitializationMode)
+    print("no failure")
+except FmuError as e:
+    print("status", e.status, "|", str(e))
+os._exit(0)
+'''
+
+
+def test_without_the_adapter_a_bad_parameter_still_fails_initialization(tmp_path):
+    """A binary without the adapter (win64; a build without a C compiler): the slave raises after logging, so
+    pythonfmu fails the call (fmi2Fatal) instead of accepting the parameter. In a subprocess: pythonfmu's
+    exception path is the one that can damage the host's heap."""
+    from fmu_build.build import build
+    fmu = build("DCMotor", tmp_path / "plain", adapter=None)
+    script = tmp_path / "plain.py"
+    script.write_text(WITHOUT_ADAPTER)
+    r = subprocess.run([sys.executable, str(script), str(fmu)], capture_output=True, text=True, timeout=300)
+    assert "status fatal" in r.stdout and "R_arm must be > 0" in r.stdout, r.stdout + r.stderr

@@ -30,7 +30,8 @@ def test_rig_slave_is_the_physics_stepper(paper):
 def test_invalid_parameter_logged_at_initialization():
     s = DrillingRig(instance_name="rig")
     s.J_bit = -1.0
-    s.exit_initialization_mode()            # fails by logging (the adapter makes it fmi2Error), never raises
+    with pytest.raises(ValueError):          # used from Python (no FMU binary, no adapter): it raises
+        s.exit_initialization_mode()
     last = s.log_queue[-1]
     assert last.category == "logStatusError" and int(last.status) == 3
     assert "J_bit" in last.msg and "> 0" in last.msg and "-1.0" in last.msg

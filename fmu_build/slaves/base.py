@@ -15,8 +15,10 @@ call in which the slave logged an error return fmi2Error:
 - a non-finite input or an invalid tunable parameter fails ``fmi2DoStep``; the instance keeps its last good
   state, so a host may restore a saved FMU state (or fix the input) and go on;
 - an unexpected exception inside the model is reported the same way, with its type and message.
-Without the adapter (no C compiler at build time; the win64 binary) pythonfmu returns fmi2OK for the failed
-initialization and fmi2Discard for each failed step, with the same messages when debug logging is on.
+Where the FMU's binary has no adapter (``resources/drillsim_status_adapter.txt`` lists the platforms that have
+it: linux64 when a C compiler was found at build time; never win64) and when a slave is used directly from
+Python, a failed initialization raises after logging (pythonfmu: fmi2Fatal), and a failed step returns
+fmi2Discard.
 
 State: ``_get_fmu_state`` captures every registered variable plus ``internal_state()`` (the integrator's
 state vector, mode flags, counters); serialization is JSON with floats written by ``repr``, so a restored
@@ -27,6 +29,8 @@ from __future__ import annotations
 import functools
 import json
 import math
+import os
+import sys
 from dataclasses import dataclass, field
 from xml.etree.ElementTree import Element, SubElement
 
@@ -173,9 +177,23 @@ class SlaveBase(Fmi2Slave):
         if problems:
             self.fail("invalid parameters: " + "; ".join(problems))
             self._init_failure = self._failed
+            if not self._adapted():
+                raise ValueError(self._failed)   # without the adapter the only way to fail this call
             return
         self._prepare_checks()
         self._ready = True
+
+    def _adapted(self):
+        """True when this platform's FMU binary is drillsim's status adapter (see the module docstring)."""
+        if not self.resources:
+            return False
+        bits = "64" if sys.maxsize > 2 ** 32 else "32"
+        plat = {"linux": "linux", "win32": "win", "darwin": "darwin"}.get(sys.platform, sys.platform) + bits
+        try:
+            with open(os.path.join(self.resources, "drillsim_status_adapter.txt")) as f:
+                return plat in f.read().split()
+        except OSError:
+            return False
 
     def _prepare_checks(self):
         self._inputs = [n for n, v in self._spec.items() if v.causality == "input" and type(v.start) is float]
