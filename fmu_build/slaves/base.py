@@ -238,17 +238,35 @@ class SlaveBase(Fmi2Slave):
         (not pythonfmu's getter, which looks it up by name on every call)."""
         d = self.__dict__.get("_rg")
         if d is None:
-            d = self._rg = {}
-            for v in self.vars.values():
-                if not isinstance(v, Real):
-                    continue
-                ex = self._spec[v.name].extra if v.name in self._spec else {}
-                if "getter" in ex:
-                    m = getattr(self, ex["getter"])
-                    d[v.value_reference] = m if ex.get("arg") is None else functools.partial(m, ex["arg"])
-                else:
-                    d[v.value_reference] = v.getter
+            d = self._rg = self._direct_getters(Real)
         return d
+
+    @property
+    def _bool_getters(self):
+        d = self.__dict__.get("_bg")
+        if d is None:
+            d = self._bg = self._direct_getters(Boolean)
+        return d
+
+    def _direct_getters(self, kind):
+        d = {}
+        for v in self.vars.values():
+            if not isinstance(v, kind):
+                continue
+            ex = self._spec[v.name].extra if v.name in self._spec else {}
+            if "getter" in ex:
+                m = getattr(self, ex["getter"])
+                d[v.value_reference] = m if ex.get("arg") is None else functools.partial(m, ex["arg"])
+            else:
+                d[v.value_reference] = v.getter
+        return d
+
+    def get_boolean(self, vrs):
+        g = self._bool_getters
+        try:
+            return [bool(g[vr]()) for vr in vrs]
+        except KeyError:
+            return super().get_boolean(vrs)
 
 
     def do_step(self, current_time, step_size):

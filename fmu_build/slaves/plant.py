@@ -98,10 +98,10 @@ class PlantSlave(SlaveBase):
             "tau_bm": lambda: float((kt * st.x[s.ii_bm] if dc else 0.0) + st.u[U_TAU_EXT]),
         }
         # the fast getReal path calls these directly (not through the registered getter and state_output)
-        rg = self._real_getters
-        for v in self.vars.values():
-            if v.name in self._out_fns and v.value_reference in rg and v.name != "stuck":
-                rg[v.value_reference] = self._out_fns[v.name]
+        for g in (self._real_getters, self._bool_getters):
+            for v in self.vars.values():
+                if v.name in self._out_fns and v.value_reference in g:
+                    g[v.value_reference] = self._out_fns[v.name]
 
     def rig_params(self, **extra):
         vals = {k: getattr(self, k) for k in self.PARAMS}
