@@ -365,3 +365,17 @@ def test_without_the_adapter_a_bad_parameter_still_fails_initialization(tmp_path
     script.write_text(WITHOUT_ADAPTER)
     r = subprocess.run([sys.executable, str(script), str(fmu)], capture_output=True, text=True, timeout=300)
     assert "status fatal" in r.stdout and "R_arm must be > 0" in r.stdout, r.stdout + r.stderr
+
+
+def test_reset_after_a_failed_initialization_gives_a_working_instance(fmus):
+    """FMI 2.0's way on after fmi2Error at initialization: fmi2Reset, then initialize again with good values."""
+    inst = Instance(load_fmu(fmus["DCMotor"]), "reset_me")
+    with pytest.raises(FmuError) as e:
+        start(inst, R_arm=-1.0)
+    assert e.value.status == "error"
+    inst.call("fmi2Reset", inst.fmu.reset)
+    start(inst, v=3.0)
+    for k in range(50):
+        step(inst, k)
+    assert inst.get("i") == pytest.approx(3.0 / 0.33 * (1 - np.exp(-0.33 * 0.05 / 1.1e-3)), rel=1e-12)
+    inst.free()
