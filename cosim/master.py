@@ -87,6 +87,7 @@ class _Slot:
         self.in_vr, self.in_src, self.in_fac, self.in_off, self.in_sig = [], [], [], [], []
         self.out_vr, self.rec_vr = [], []
         self.bool_vr, self.bool_slot = [], []
+        self.last = None                         # the input values last set (None: set them at the next chance)
 
     def freeze(self):
         # the raw ctypes functions (FMPy's wrappers add ~3 us a call); statuses are checked by the caller
@@ -215,15 +216,15 @@ def run(system: System, writers=(), progress=None) -> RunResult:
             if not sl.n_in:
                 return
             cur[0] = sl
-            vals = sl.c_in_val
             if sl.plain:
-                vals[:] = sl.pick(values)
+                new = sl.pick(values)
             else:
-                for j in range(sl.n_in):
-                    s = sl.in_sig[j]
-                    x = s.value(t) if s is not None else values[sl.in_src[j]]
-                    vals[j] = sl.in_fac[j] * x + sl.in_off[j]
-            st = sl.c_set(sl.comp, sl.c_in_vr, sl.n_in, vals)
+                new = tuple(sl.in_fac[j] * (s.value(t) if s is not None else values[sl.in_src[j]]) + sl.in_off[j]
+                            for j, s in enumerate(sl.in_sig))
+            if new == sl.last:                   # unchanged: an FMU input keeps its value until set
+                return
+            sl.c_in_val[:] = sl.last = new
+            st = sl.c_set(sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val)
             if st > 1:
                 raise FMICallException("fmi2SetReal", st)
 
@@ -258,6 +259,7 @@ def run(system: System, writers=(), progress=None) -> RunResult:
                 e = ev_steps[ei][1]
                 n, var = e.dst.split(".", 1)
                 insts[n].set(var, e.value)
+                slots[n].last = None             # set this instance's inputs again at the next chance
                 ei += 1
                 hit = True
             return hit
@@ -367,7 +369,7 @@ def run(system: System, writers=(), progress=None) -> RunResult:
         if fast:
             plan = [(sl, sl.c_set, sl.c_step, sl.c_get, sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val,
                      sl.pick if sl.n_in else None, sl.c_out_vr, sl.n_out, sl.c_out_val, sl.out_start, sl.out_end,
-                     [tuple(sl.c_in_val)])
+                     [sl.last])
                     for sl in seq]
             done = [0]
             try:
