@@ -57,7 +57,13 @@ def _cmd_run(a):
         print("drillsim run: warning: the top-drive speed left w_ref +- 1 rad/s: the co-simulation diverged "
               "(smaller step, or another layout; docs/coupling.md)", file=sys.stderr)
     rt = summary.get("real_time_factor")
-    print(f"{summary.get('scenario') or summary.get('ssp')}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real time)" if rt else r.message)
+    srt = summary.get("steps_real_time_factor")
+    if rt:
+        print(f"{summary.get('scenario') or summary.get('ssp')}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real "
+              f"time" + (f"; {r.init_s:.2f} s of it loading and initializing the FMUs, the steps {srt:.0f}x)"
+                         if srt else ")"))
+    else:
+        print(r.message)
     if "onset" in summary:
         print(f"  onset {summary['onset']:.3f} s")
     for k, w in summary.get("windows", {}).items():

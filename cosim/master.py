@@ -33,8 +33,9 @@ class RunResult:
     message: str
     t_end: float               # last communication point reached [s]
     steps: int
-    wall_s: float
+    wall_s: float              # the whole run: instantiation, initialization, steps [s]
     error: FmuError | None = None
+    init_s: float = 0.0        # of which instantiation and initialization (an FMU's first import included) [s]
     outputs: dict = field(default_factory=dict)   # file kind -> path
 
 
@@ -284,6 +285,7 @@ def run(system: System, writers=(), progress=None) -> RunResult:
                 set_inputs(sl, t0)
             get_outputs(sl)
 
+        res.init_s = _time.perf_counter() - t_wall0
         names = ["time"] + rec
         for w in writers:
             w.open(names)

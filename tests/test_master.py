@@ -169,6 +169,8 @@ def test_run_scenario_writes_csv_mat_summary_plots(fmudir, tmp_path):
     js = json.loads(r.outputs["summary"].read_text())
     assert js["windows"]["on"]["stick_slip"] is False and js["windows"]["before"]["stick_slip"] is True
     assert all(p.stat().st_size > 10_000 for p in r.outputs["plots"])
+    # the wall time split: loading/initializing the FMUs, and the steps alone (faster than the whole run)
+    assert 0 < js["init_s"] < r.wall_s and js["steps_real_time_factor"] > js["real_time_factor"]
 
 
 def test_scenario_file_with_explicit_system(fmudir, tmp_path):
