@@ -72,8 +72,9 @@ def order_instances(system: System):
         state[n] = 2
         order.append(n)
 
-    # instances without incoming feedthrough edges first, in declaration order
-    for n in system.instances:
+    # a reversed depth-first post-order: every instance after those feeding it directly; where the edges leave
+    # the order open, instances keep their declaration order (hence the visits in reverse declaration order)
+    for n in reversed(list(system.instances)):
         visit(n, [n])
     order.reverse()
     return order

@@ -281,6 +281,9 @@ def from_scenario(sc, layout="rig", algorithm="gauss-seidel", step=None, build_d
     """The system that runs a physics-level scenario with our FMUs.
 
     - ``rig``: DrillingRig (internal speed loop) + BitTorqueController.
+
+    The BitTorqueController gets the bit and top-drive speeds only in its triggered form (the timed form
+    measures nothing; unconnected, its inputs keep their start values).
     - ``rig_pi``: DrillingRig (speed_loop false) + SpeedController + BitTorqueController.
     - ``components``: DrillString + DCMotor (top drive) + DCMotor (J1 motor) + SpeedController +
       BitTorqueController.
@@ -338,9 +341,13 @@ def from_scenario(sc, layout="rig", algorithm="gauss-seidel", step=None, build_d
             C += [Connection("bit.v", "bit_motor.v"), Connection("string.w_bit", "bit_motor.w"),
                   Connection("bit_motor.tau", "string.tau_bm")]
     I["bit"] = Component("bit", fmu_path("BitTorqueController", build_dir), 1, bit)
-    C += [Connection(f"{plant}.w_bit", "bit.w_bit"), Connection(f"{plant}.w_td", "bit.w_td")]
+    if bit["mode"] == "triggered":              # the timed form measures nothing: no connections to feed it
+        C += [Connection(f"{plant}.w_bit", "bit.w_bit"), Connection(f"{plant}.w_td", "bit.w_td")]
     if p.N_f != 26.0:
         S.append(Signal(f"{plant}.N_f", "constant", {"value": p.N_f}))
+    # declared in the Gauss-Seidel order the coupling study used (the motors, the string, the controllers); the
+    # master keeps declaration order wherever the output dependencies leave the order open
+    I = {n: I[n] for n in ("bit_motor", "td_motor", "string", "rig", "pi", "bit") if n in I}
     for n, m in (step_multiples or {}).items():
         if n not in I:
             raise SystemConfigError([f"step multiple for unknown instance {n!r}; instances: {sorted(I)}"])

@@ -142,16 +142,17 @@ def test_failing_fmu_stops_cleanly_and_names_instance_time_reason(fmudir, tmp_pa
 def test_interrupt_writes_results_so_far(fmudir, tmp_path):
     sc = load("baseline")
     s = system_for(sc, build_dir=fmudir)
+    s.stop_time = 3600.0                 # long enough for the progress callback (every ~0.2 s of wall time)
 
     def progress(t, t_end, wall):
-        if t > 2.0:
-            raise KeyboardInterrupt
+        raise KeyboardInterrupt          # Ctrl-C at the first progress report
 
     csv = tmp_path / "r.csv"
     r = run(s, writers=[CsvWriter(csv)], progress=progress)
     assert not r.success and "interrupted" in r.message
     d = read_csv(csv)
-    assert 2.0 < d["time"][-1] < 40.0 and d["time"][-1] == pytest.approx(r.t_end)
+    assert 0.0 < d["time"][-1] < 3600.0 and d["time"][-1] == pytest.approx(r.t_end)
+    assert d["time"].size == r.steps + 1          # every step up to the interrupt recorded (output = step)
 
 
 def test_run_scenario_writes_csv_mat_summary_plots(fmudir, tmp_path):

@@ -1,4 +1,5 @@
 """SSP: export a scenario, import it back, run it in ecos; unsupported content is reported by name."""
+import re
 import subprocess
 import sys
 import zipfile
@@ -85,9 +86,8 @@ def test_unsupported_content_reported_by_name(exported, tmp_path):
         z.extractall(d)
     ssd = (d / "SystemStructure.ssd").read_text()
     ssd = ssd.replace("<ssd:Connections>", '<ssd:SignalDictionaries /><ssd:Connections>', 1)
-    ssd = ssd.replace('<ssd:Connection startElement="rig" startConnector="w_bit" endElement="bit" endConnector="w_bit" />',
-                      '<ssd:Connection startElement="rig" startConnector="w_bit" endElement="bit" endConnector="w_bit">'
-                      '<ssc:BooleanMappingTransformation /></ssd:Connection>')
+    first = re.search(r"<ssd:Connection [^>]*?/>", ssd).group(0)      # give the first connection a mapping
+    ssd = ssd.replace(first, first[:-2] + "><ssc:BooleanMappingTransformation /></ssd:Connection>", 1)
     (d / "SystemStructure.ssd").write_text(ssd)
     with pytest.raises(SystemConfigError) as e:
         import_ssp(d)
