@@ -198,6 +198,14 @@ def main():
         walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")]).wall_s for _ in range(5)]
         print(f"   step {h:g} s, recorded every {oi:g} s: {min(walls):.2f} s wall (best of 5), "
               f"{40 / min(walls):.0f}x real time")
+    # the triggered controller measures both speeds: two FMI calls a step more than the timed one
+    sc = load("triggered_falling")
+    sc.output_interval = 1e-2
+    s = system_for(sc, step=1e-3, build_dir=d)
+    walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / "paper_trig.csv")]).wall_s for _ in range(5)]
+    print(f"   triggered_falling ({sc.stop_time:g} s; the controller reads w_bit and w_td), step 1 ms, recorded every "
+          f"0.01 s: {min(walls):.2f} s wall (best of 5), {sc.stop_time / min(walls):.0f}x real time")
+    sc = load("bit_torque_15s")
     # multi-rate: the plant at 1 ms, the (timed) bit controller at its natural 10 ms; identical results
     sc.output_interval = 1e-2
     s = system_for(sc, step=1e-3, build_dir=d, step_multiples={"bit": 10})
