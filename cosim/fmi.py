@@ -31,7 +31,8 @@ class FmuError(RuntimeError):
     def __init__(self, instance, call, time, status, log):
         self.instance, self.call, self.time, self.status, self.log = instance, call, time, status, list(log)
         where = f" at t = {time:.6g} s" if time is not None else ""
-        said = ("; it logged: " + " | ".join(m for _, _, m in self.log[-5:])) if self.log else "; it logged nothing"
+        worst = [m for st, _, m in self.log if st >= 1] or [m for _, _, m in self.log]   # warnings and errors first
+        said = ("; it logged: " + " | ".join(worst[-5:])) if worst else "; it logged nothing"
         super().__init__(f"FMU instance '{instance}' failed in {call}{where} with status {status}{said}")
 
 

@@ -379,3 +379,46 @@ def test_reset_after_a_failed_initialization_gives_a_working_instance(fmus):
         step(inst, k)
     assert inst.get("i") == pytest.approx(3.0 / 0.33 * (1 - np.exp(-0.33 * 0.05 / 1.1e-3)), rel=1e-12)
     inst.free()
+
+
+def _raw_instance(path, name, logging_on, got):
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, defaultCallbacks
+    md = read_model_description(path)
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: got.append(
+        (status, (cat or b"").decode(), msg.decode())))
+    cb.allocateMemory, cb.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=name)
+    f.freeLibrary = lambda: None
+    f.instantiate(loggingOn=logging_on, callbacks=cb)
+    f._keep = cb                                   # the callbacks must outlive the instance
+    return f, {v.name: v.valueReference for v in md.modelVariables}
+
+
+@pytest.mark.parametrize("logging_on, categories, info_expected", [
+    (False, None, False),                # debug logging off: no debug message, errors still (other test)
+    (True, None, True),                  # on, all categories
+    (True, ["logAll"], True),            # on, the category of the message
+    (True, ["logStatusError"], False),   # on, another category: filtered, but errors pass (checked below)
+])
+def test_debug_log_follows_logging_on_and_categories(fmus, logging_on, categories, info_expected):
+    got = []
+    f, vr = _raw_instance(fmus["DrillingRig"], "dbg", logging_on, got)
+    if categories is not None:
+        f.setDebugLogging(True, categories)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    info = [m for s, c, m in got if s == 0 and "initialized" in m]
+    assert bool(info) == info_expected, got
+    if info_expected:
+        assert "20 elements" in info[0] and "internal step <= 0.002 s" in info[0]
+    f.setReal([vr["v_td"]], [float("nan")])
+    from fmpy.fmi1 import FMICallException
+    with pytest.raises(FMICallException) as e:
+        f.doStep(0.0, 1e-3)
+    assert e.value.status == 3
+    assert any(s == 3 and "v_td must be finite" in m for s, c, m in got), got   # errors always pass
+    f.freeInstance()

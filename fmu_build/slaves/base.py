@@ -182,6 +182,9 @@ class SlaveBase(Fmi2Slave):
             return
         self._prepare_checks()
         self._ready = True
+        summary = self.setup_summary()
+        self.log(f"{self.instance_name}: initialized" + (f" ({summary})" if summary else ""), Fmi2Status.ok,
+                 category="logAll")
 
     def _adapted(self):
         """True when this platform's FMU binary is drillsim's status adapter (see the module docstring)."""
@@ -302,6 +305,10 @@ class SlaveBase(Fmi2Slave):
 
     def setup(self):
         """Build the model from the parameters (called once at exitInitializationMode)."""
+
+    def setup_summary(self) -> str:
+        """One line on what was built, for the debug log at initialization (empty: nothing to say)."""
+        return ""
 
     def step(self, t, h):
         raise NotImplementedError

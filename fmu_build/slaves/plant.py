@@ -119,6 +119,11 @@ class PlantSlave(SlaveBase):
         self._tuned = self._friction_values()
         self._bind_outputs()
 
+    def setup_summary(self):
+        st = self.stepper
+        return (f"{st.sys.n} elements, {st.sys.nx} states, internal step <= {st.h_max:g} s, friction "
+                f"{st.law.name}" + (", speed loop inside" if st.sys.with_pi else ""))
+
     def _friction_values(self):
         return tuple(getattr(self, k) for k in FRICTION)
 
