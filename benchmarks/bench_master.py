@@ -7,7 +7,10 @@
    - a plain FMPy FMU2Slave loop (FMPy's wrappers, one call per variable group),
    - the same loop on the raw ctypes functions (the floor for a Python master),
    - libcosim (libcosimpy, fixed-step algorithm, in-process),
-   - ecos (ecospy, in-process).
+   - ecos (ecospy, in-process),
+   with a constant set-point (the loop settles: our master then stops setting inputs that did not change),
+   and ours and the raw loop again with the set-point ramped over the run (every input changes every step;
+   ours then takes its general path, with the ramp as an external signal).
    Prints microseconds per step and the ratio to our master. The FMUs' own cost is in every figure.
 2. The 40 s paper scenario (bit_torque_15s, layout rig: DrillingRig + BitTorqueController) at 1 ms and at the
    default step, as real-time factor.
@@ -44,14 +47,21 @@ def rss_mb():
         return int(f.read().split()[1]) * resource.getpagesize() / 1e6
 
 
-def ours(d, n):
+def ours(d, n, ramp=False):
+    """Our master on the loop; ``ramp``: the set-point ramps over the run, so inputs change every step (the
+    constant set-point loop settles, and our master then stops setting inputs that did not change)."""
+    sp = Signal("pi.u_s", "ramp", {"t0": 0.0, "t1": n * H, "v0": 0.0, "v1": 2.0}) if ramp else \
+        Signal("pi.u_s", "constant", {"value": 2.0})
     s = System({"pi": SysInst("pi", d / "SpeedController.fmu"), "m": SysInst("m", d / "DCMotor.fmu")},
                [Connection("pi.y", "m.v"), Connection("m.i", "pi.u_m", factor=0.01)],
-               [Signal("pi.u_s", "constant", {"value": 2.0})], record=["m.i"], step=H, stop_time=n * H,
-               output_interval=n * H)
+               [sp], record=["m.i"], step=H, stop_time=n * H, output_interval=n * H)
     r = run(s)
     assert r.success, r.message
     return r.wall_s
+
+
+def ours_ramp(d, n):
+    return ours(d, n, ramp=True)
 
 
 def _start(i):
@@ -61,7 +71,11 @@ def _start(i):
     return i
 
 
-def plain_fmpy(d, n, raw=False):
+def plain_fmpy_ramp(d, n):
+    return plain_fmpy(d, n, raw=True, ramp=True)
+
+
+def plain_fmpy(d, n, raw=False, ramp=False):
     pi = _start(Instance(load_fmu(d / "SpeedController.fmu"), "pi_p"))
     m = _start(Instance(load_fmu(d / "DCMotor.fmu"), "m_p"))
     P, M = pi.fmu, m.fmu
@@ -80,8 +94,12 @@ def plain_fmpy(d, n, raw=False):
         dp, dm, cp, cm = P.dll, M.dll, P.component, M.component
         vy, vv, vum, vi = ((ctypes.c_uint * 1)(x) for x in (y, v, um, i_))
         a, b = (ctypes.c_double * 1)(), (ctypes.c_double * 1)()
+        vus, c = (ctypes.c_uint * 1)(us), (ctypes.c_double * 1)()
         for k in range(n):
             t = k * H
+            if ramp:                        # the same set-point ramp as ours_ramp, set every step
+                c[0] = 2.0 * t / (n * H)
+                dp.fmi2SetReal(cp, vus, 1, c)
             dp.fmi2GetReal(cp, vy, 1, a)
             dm.fmi2SetReal(cm, vv, 1, a)
             dm.fmi2GetReal(cm, vi, 1, b)
@@ -169,7 +187,8 @@ def main():
     print(f"1. two-FMU feedback loop (SpeedController <-> DCMotor), {n} steps of {H:g} s")
     rows = [("drillsim master", ours), ("plain FMPy FMU2Slave loop", plain_fmpy),
             ("raw ctypes loop (floor)", lambda d, n: plain_fmpy(d, n, raw=True)), ("libcosim (libcosimpy)", libcosim),
-            ("ecos (ecospy, in-process)", ecos)]
+            ("ecos (ecospy, in-process)", ecos),
+            ("drillsim, ramped set-point", ours_ramp), ("raw ctypes, ramped set-point", plain_fmpy_ramp)]
     res = {}
     # each tool in its own process: a tool that crashes (libcosim segfaults on pythonfmu FMUs in-process,
     # see below) must not take the others with it; the tools take turns over --rounds rounds and each keeps its
