@@ -51,3 +51,35 @@ def test_drilling_rig_in_ecos_cli(tmp_path):
     on_ref = metrics.onset_time(ref["time"], ref["w_bit"], 2.0)
     assert abs(on_ecos - on_ref) < 1e-3, (on_ecos, on_ref)
     assert wb.max() > 4.5          # the first slip reaches ~5 rad/s, as in the reference
+
+
+def _c_host(tmp_path):
+    import shutil
+    import fmpy
+    cc = shutil.which("cc") or shutil.which("gcc")
+    assert cc, "a C compiler is needed to build the FMUs' status adapter and this test's host"
+    exe = tmp_path / "chost"
+    subprocess.run([cc, "-std=c99", "-I", str(Path(fmpy.__file__).parent / "c-code"),
+                    str(Path(__file__).parent / "chost" / "host.c"), "-o", str(exe), "-ldl"], check=True)
+    return exe
+
+
+def test_plain_c_host_without_and_with_libpython(tmp_path):
+    """A plain C host: without libpython in the process the FMU refuses to instantiate and says what is
+    missing (instead of a crash); with the environment of ``drillsim host-env`` it initializes and steps."""
+    import zipfile
+    from fmpy import read_model_description
+    from fmu_build.build import build
+    fmu = build("DCMotor", tmp_path)
+    d = tmp_path / "DCMotor"
+    zipfile.ZipFile(fmu).extractall(d)
+    guid = read_model_description(str(fmu)).guid
+    args = [str(_c_host(tmp_path)), str(d / "binaries" / "linux64" / "DCMotor.so"), guid, (d / "resources").as_uri()]
+    bare = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONHOME", "PYTHONPATH")}
+    r = subprocess.run(args, env=bare, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1, r.stdout + r.stderr
+    assert "libpython is not loaded" in r.stdout and "drillsim host-env" in r.stdout, r.stdout
+    env = dict(bare)
+    env.update(host_env())
+    r = subprocess.run(args, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "10 steps: ok" in r.stdout, r.stdout + r.stderr

@@ -75,7 +75,13 @@ static const char *load_inner(void) {
     strcpy(path + stem, "_pythonfmu.so");
     inner.lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!inner.lib) {
-        snprintf(why, sizeof why, "drillsim adapter: cannot load pythonfmu's library %s: %s", path, dlerror());
+        const char *err = dlerror();
+        int no_python = err && strstr(err, "undefined symbol: _Py") != NULL;
+        snprintf(why, sizeof why, "drillsim adapter: cannot load pythonfmu's library %s: %s%s", path,
+                 err ? err : "unknown error",
+                 no_python ? " (libpython is not loaded in this process: a C/C++ host needs LD_PRELOAD=<libpython>"
+                             " and PYTHONHOME/PYTHONPATH of a Python with numpy and scipy; `drillsim host-env` "
+                             "prints them)" : "");
         return why;
     }
 #define DRILLSIM_LOAD(name) \
