@@ -47,7 +47,7 @@ def compile_adapter(out_dir) -> Path | None:
                       "invalid parameter or input as fmi2Fatal/fmi2Discard instead of fmi2Error", stacklevel=2)
         return None
     cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-std=c99", "-D_GNU_SOURCE",
-           "-I", str(Path(fmpy.__file__).parent / "c-code"), str(ADAPTER_SRC), "-o", str(out), "-ldl"]
+           "-pthread", "-I", str(Path(fmpy.__file__).parent / "c-code"), str(ADAPTER_SRC), "-o", str(out), "-ldl"]
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
         warnings.warn(f"compiling the status adapter failed ({' '.join(cmd)}):\n{r.stderr}\nthe FMUs keep "

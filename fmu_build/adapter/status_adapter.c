@@ -21,6 +21,7 @@
  * (pythonfmu 0.7 cannot be unloaded and loaded again in one process safely).
  */
 #include <dlfcn.h>
+#include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -58,14 +59,14 @@ typedef struct {
 
 static const char *FATAL_PY = "Fatal py exception encountered";
 
-/* Load pythonfmu's library from beside this one; NULL on success, else why not (static buffer). */
+/* Load pythonfmu's library from beside this one; NULL on success, else why not (static buffer). Called once
+ * (pthread_once: hosts such as libcosim instantiate from several threads). */
 static const char *load_inner(void) {
-    static char why[4096];
+    static char why[8192];            /* room for the path (< 4096) and the loader's message */
     Dl_info info;
     char path[4096];
     const char *slash, *dot;
     size_t stem;
-    if (inner.lib) return NULL;
     if (!dladdr((void *)&fmi2Instantiate, &info) || !info.dli_fname) return "drillsim adapter: dladdr failed";
     slash = strrchr(info.dli_fname, '/');
     dot = strrchr(info.dli_fname, '.');
@@ -91,6 +92,10 @@ static const char *load_inner(void) {
 #undef DRILLSIM_LOAD
     return NULL;
 }
+
+static pthread_once_t load_once = PTHREAD_ONCE_INIT;
+static const char *load_error;
+static void load_inner_once(void) { load_error = load_inner(); }
 
 static int wanted(const Adapter *a, fmi2Status status, fmi2String category) {
     size_t i;
@@ -146,7 +151,9 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, fmi2String resources,
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn) {
     Adapter *a;
-    const char *why = load_inner();
+    const char *why;
+    pthread_once(&load_once, load_inner_once);
+    why = load_error;
     if (why) {
         if (functions && functions->logger)
             functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError", why);
