@@ -422,3 +422,29 @@ def test_debug_log_follows_logging_on_and_categories(fmus, logging_on, categorie
     assert e.value.status == 3
     assert any(s == 3 and "v_td must be finite" in m for s, c, m in got), got   # errors always pass
     f.freeInstance()
+
+
+def test_wrong_variable_access_is_fmi2error_naming_it(fmus):
+    """A host's wrong call (unknown value reference, wrong type, a fixed parameter after initialization) is an
+    fmi2Error that says what was wrong; the instance still steps afterwards (nothing raised into pythonfmu)."""
+    from fmpy.fmi1 import FMICallException
+    inst = start(Instance(load_fmu(fmus["DrillingRig"]), "access"))
+    f = inst.fmu
+    cases = [
+        (lambda: f.getReal([99999]), "fmi2GetReal: not a Real: value reference 99999 (no such variable)"),
+        (lambda: f.setReal([99999], [1.0]), "fmi2SetReal: not a Real input or parameter: value reference 99999"),
+        (lambda: f.getInteger([inst.vr("J_bit")]), "is not of type Integer"),
+        (lambda: f.setReal([inst.vr("J_bit")], [1.0]), "fixed parameter(s) ['J_bit'] can be set only before"),
+        (lambda: f.setString([inst.vr("friction")], ["karnopp"]), "fixed parameter(s) ['friction']"),
+        (lambda: f.setInteger([inst.vr("n")], [5]), "fixed parameter(s) ['n']"),
+    ]
+    for call, words in cases:
+        with pytest.raises(FMICallException) as e:
+            call()
+        assert e.value.status == 3, (words, inst.log[-2:])
+        assert words in inst.log[-1][2], (words, inst.log[-1])
+    f.setReal([inst.vr("mu_brk")], [0.5])          # a tunable one is fine
+    for k in range(5):
+        step(inst, k)
+    assert inst.get("J_bit") == pytest.approx(0.01555819)   # the refused setReal changed nothing
+    inst.free()

@@ -175,10 +175,8 @@ class SlaveBase(Fmi2Slave):
             except Exception as e:               # a bug, but still one instance's error, not the host's crash
                 problems = [f"{type(e).__name__} while building the model: {e}"]
         if problems:
-            self.fail("invalid parameters: " + "; ".join(problems))
-            self._init_failure = self._failed
-            if not self._adapted():
-                raise ValueError(self._failed)   # without the adapter the only way to fail this call
+            self._init_failure = "invalid parameters: " + "; ".join(problems)
+            self._refuse(self._init_failure)     # (without the adapter: raises, the only way to fail this call)
             return
         self._prepare_checks()
         self._ready = True
@@ -202,19 +200,43 @@ class SlaveBase(Fmi2Slave):
         self._inputs = [n for n, v in self._spec.items() if v.causality == "input" and type(v.start) is float]
         self._tunables = [n for n, v in self._spec.items() if v.variability == "tunable"]
         self._tunable_vrs = {v.value_reference for v in self.vars.values() if v.name in self._tunables}
+        self._fixed_vrs = {v.value_reference for v in self.vars.values()
+                           if v.causality == Fmi2Causality.parameter and v.variability == Fmi2Variability.fixed}
         self.tunable_changed = False
         self._in_check = True                    # check the inputs at the next step (then only after a
                                                  # setReal that brought a non-finite value)
 
+    def _refuse(self, msg):
+        """Fail the current FMI call: by logging where the adapter turns that into fmi2Error, else by raising."""
+        self.fail(msg)
+        if not self._adapted():
+            raise ValueError(msg)
+
+    def _not_of(self, call, vrs, valid, kind):
+        """Refuse a call that named value references outside ``valid``, saying what each of them is."""
+        by_vr = {v.value_reference: v for v in self.vars.values()}
+        bad = []
+        for vr in vrs:
+            if vr in valid:
+                continue
+            v = by_vr.get(vr)
+            bad.append(f"{vr} (no such variable)" if v is None else
+                       f"{vr} ({v.name}: {type(v).__name__} {v.causality.name})")
+        self._refuse(f"{call}: not {kind}: value reference " + ", ".join(bad))
+
     # Fast paths for the calls a master makes every step (pythonfmu's generic ones check each variable's type
-    # in Python); a value reference that is not a Real falls back to pythonfmu, which raises its TypeError.
+    # in Python). Nothing raises into pythonfmu where the adapter is present (see the module docstring).
     def set_real(self, vrs, values):
         names = self._real_names
+        if self._ready and not self._fixed_vrs.isdisjoint(vrs):
+            self._fixed_after_init("fmi2SetReal", vrs)
+            return
         try:
             for vr, v in zip(vrs, values):
                 setattr(self, names[vr], v)
         except KeyError:
-            super().set_real(vrs, values)
+            self._not_of("fmi2SetReal", vrs, names, "a Real input or parameter")
+            return
         if sum(values) * 0.0 != 0.0:             # a nan or inf among them (or an overflowing sum: re-checked)
             self._in_check = True
         if self._ready and not self.tunable_changed and not self._tunable_vrs.isdisjoint(vrs):
@@ -225,7 +247,40 @@ class SlaveBase(Fmi2Slave):
         try:
             return [float(g[vr]()) for vr in vrs]
         except KeyError:
-            return super().get_real(vrs)
+            self._not_of("fmi2GetReal", vrs, g, "a Real")
+            return [math.nan] * len(vrs)
+
+    def _fixed_after_init(self, call, vrs):
+        names = [v.name for v in self.vars.values() if v.value_reference in self._fixed_vrs
+                 and v.value_reference in vrs]
+        self._refuse(f"{call} after initialization: fixed parameter(s) {names} can be set only before "
+                     "exitInitializationMode (the model is built from them)")
+
+    # The other types go through pythonfmu's generic accessors, guarded the same way.
+    def _guarded(self, call, fn, vrs, *args, default=None):
+        if args and self._ready and not self._fixed_vrs.isdisjoint(vrs):      # a setter
+            self._fixed_after_init(call, vrs)
+            return None
+        try:
+            return fn(vrs, *args)
+        except Exception as e:
+            self._refuse(f"{call}: {e}")
+            return None if default is None else [default] * len(vrs)
+
+    def get_integer(self, vrs):
+        return self._guarded("fmi2GetInteger", super().get_integer, vrs, default=0)
+
+    def set_integer(self, vrs, values):
+        self._guarded("fmi2SetInteger", super().set_integer, vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._guarded("fmi2SetBoolean", super().set_boolean, vrs, values)
+
+    def get_string(self, vrs):
+        return self._guarded("fmi2GetString", super().get_string, vrs, default="")
+
+    def set_string(self, vrs, values):
+        self._guarded("fmi2SetString", super().set_string, vrs, values)
 
     @property
     def _real_names(self):
@@ -269,7 +324,8 @@ class SlaveBase(Fmi2Slave):
         try:
             return [bool(g[vr]()) for vr in vrs]
         except KeyError:
-            return super().get_boolean(vrs)
+            self._not_of("fmi2GetBoolean", vrs, g, "a Boolean")
+            return [False] * len(vrs)
 
 
     def do_step(self, current_time, step_size):
