@@ -51,8 +51,10 @@ def _cmd_run(a):
             w = stability_warning(a.layout or sc.layout, a.algorithm or sc.algorithm, a.step or sc.step)
             if w:
                 print(f"drillsim run: warning: {w}", file=sys.stderr)
+    record = [x.strip() for x in a.record.split(",") if x.strip()] if a.record else None
     r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
-                              build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult)
+                              build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult,
+                              output_interval=a.output_interval, record=record)
     if summary.get("diverged"):
         print("drillsim run: warning: the top-drive speed left w_ref +- 1 rad/s: the co-simulation diverged "
               "(smaller step, or another layout; docs/coupling.md)", file=sys.stderr)
@@ -179,6 +181,10 @@ def main(argv=None):
     p.add_argument("--build-dir", default="build/fmus", help="where our FMUs are (built if missing)")
     p.add_argument("--multiple", action="append", metavar="INSTANCE=M",
                    help="step INSTANCE every M base steps (repeatable)")
+    p.add_argument("--output-interval", type=float, metavar="DT",
+                   help="record every DT seconds (a whole multiple of the step; default: the scenario's)")
+    p.add_argument("--record", metavar="NAMES",
+                   help="comma-separated instance.variable names to record (default: the layout's set)")
     p.add_argument("--no-plot", action="store_true")
     p.set_defaults(fn=_cmd_run)
     p = sub.add_parser("plot", help="replot a result CSV (the paper's figure pairs) without rerunning")

@@ -51,7 +51,8 @@ def on_windows(t, cmd):
 
 
 def plot_pair(data, out_prefix, title="", windows=None):
-    """Write ``<out_prefix>_speed.png`` and ``<out_prefix>_torque.png``; return the two paths."""
+    """Write ``<out_prefix>_speed.png`` and ``<out_prefix>_torque.png`` (a figure whose signals were not
+    recorded is left out); return the paths written."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -68,11 +69,19 @@ def plot_pair(data, out_prefix, title="", windows=None):
                                 "angular speed [rad/s]"),
                                ("torque", (("tau_td", "top-drive motor tau_td", C_TD),
                                            ("tau_bm", "J1 motor tau_bm", C_BIT)), "torque [N m]")):
+        present = []
+        for name, label, c in sigs:
+            try:
+                present.append((_col(data, name), label, c))
+            except KeyError:                 # not recorded (a run with its own --record list)
+                pass
+        if not present:
+            continue
         fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
         for a, b in windows:
             ax.axvspan(a, b, color="0.85", lw=0, label="J1 torque on" if (a, b) == windows[0] else None)
-        for name, label, c in sigs:
-            ax.plot(t, _col(data, name), color=c, lw=0.9, label=label)
+        for y, label, c in present:
+            ax.plot(t, y, color=c, lw=0.9, label=label)
         ax.set_xlabel("time [s]")
         ax.set_ylabel(ylabel)
         ax.set_xlim(t[0], t[-1])

@@ -122,9 +122,10 @@ def summarize(csv_path, sc: Scenario, result, system):
 
 
 def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None, build_dir=DEFAULT_DIR,
-                 plots=True, log=print, progress=True, step_multiples=None):
+                 plots=True, log=print, progress=True, step_multiples=None, output_interval=None, record=None):
     """Run a scenario (or an SSP archive / unpacked SSP folder) through the master; write <out>/<name>.csv,
-    .mat, _summary.json and the PNG pair."""
+    .mat, _summary.json and the PNG pair. ``output_interval`` [s] (a whole multiple of the step) and ``record``
+    (``instance.variable`` names) replace the scenario's."""
     p = Path(str(name_or_path))
     if p.suffix == ".ssp" or (p.is_dir() and (p / "SystemStructure.ssd").exists()):
         return _run_ssp(p, out, step, algorithm, plots, progress)
@@ -132,6 +133,10 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
     if sc.system is None:
         ensure_fmus(build_dir, log)
     system = system_for(sc, layout, algorithm, step, build_dir, step_multiples)
+    if output_interval is not None:
+        system.output_interval = float(output_interval)
+    if record:
+        system.record = list(record)
     stem = Path(out) / sc.name
     r, csv_path = _run_to_files(system, stem, progress)
     summary = summarize(csv_path, sc, r, system)

@@ -57,3 +57,22 @@ def test_unstable_layout_and_divergence_are_flagged(tmp_path):
     ok = drillsim("run", "baseline", "--out", str(tmp_path / "ok"), "--no-plot")
     assert "warning" not in ok.stderr
     assert json.loads((tmp_path / "ok" / "baseline_summary.json").read_text())["diverged"] is False
+
+
+def test_own_record_list_and_output_interval(tmp_path):
+    r = drillsim("run", "baseline", "--out", str(tmp_path), "--output-interval", "0.05",
+                 "--record", "rig.w_bit, rig.w_td")
+    assert r.returncode == 0, r.stderr
+    lines = (tmp_path / "baseline.csv").read_text().splitlines()
+    assert lines[0] == '"time","rig.w_bit","rig.w_td"'
+    assert len(lines) == 1 + round(40 / 0.05) + 1 and lines[2].startswith("0.05,")
+    assert (tmp_path / "baseline_speed.png").exists()            # the speed pair: both recorded
+    assert not (tmp_path / "baseline_torque.png").exists()       # the torque pair: nothing recorded for it
+    assert "onset 8.7" in r.stdout                               # the metrics need only w_bit
+
+
+def test_bad_record_and_output_interval_reported_together(tmp_path):
+    r = drillsim("run", "baseline", "--out", str(tmp_path), "--output-interval", "0.015", "--record", "rig.nope")
+    assert r.returncode == 2
+    assert "output_interval 0.015 s must be a whole multiple of the step 0.01 s" in r.stderr
+    assert "record 'rig.nope': rig has no variable 'nope'" in r.stderr and "'w_bit'" in r.stderr
