@@ -448,3 +448,27 @@ def test_wrong_variable_access_is_fmi2error_naming_it(fmus):
         step(inst, k)
     assert inst.get("J_bit") == pytest.approx(0.01555819)   # the refused setReal changed nothing
     inst.free()
+
+
+def test_foreign_or_corrupt_state_is_refused_and_changes_nothing(fmus):
+    """fmi2SetFMUstate with a state of another FMU, or fmi2DeSerializeFMUstate of bytes that are no state:
+    fmi2Error at the set, naming the reason; the instance goes on from its own state."""
+    from fmpy.fmi1 import FMICallException
+    rig = start(Instance(load_fmu(fmus["DrillingRig"]), "state_rig"))
+    motor = start(Instance(load_fmu(fmus["DCMotor"]), "state_motor"))
+    for k in range(20):
+        step(rig, k)
+    step(motor, 0)
+    w = rig.get("w_td")
+    with pytest.raises(FMICallException) as e:
+        rig.fmu.setFMUstate(rig.fmu.deSerializeFMUstate(motor.fmu.serializeFMUstate(motor.fmu.getFMUstate())))
+    assert e.value.status == 3 and "a state of 'DCMotor', not of DrillingRig" in rig.log[-1][2], rig.log[-1]
+    junk = rig.fmu.deSerializeFMUstate(b"\x00 not json")
+    with pytest.raises(FMICallException) as e:
+        rig.fmu.setFMUstate(junk)
+    assert e.value.status == 3 and "not one of drillsim" in rig.log[-1][2], rig.log[-1]
+    assert rig.get("w_td") == w
+    step(rig, 20)
+    assert rig.get("w_td") != w                  # still stepping from its own state
+    rig.free()
+    motor.free()

@@ -381,11 +381,34 @@ class SlaveBase(Fmi2Slave):
         pass
 
     def _get_fmu_state(self):
-        st = {"vars": {n: getattr(self, n) for n in self._spec}, "ready": self._ready,
-              "internal": self.internal_state() if self._ready else None}
-        return st
+        return {"model": type(self).__name__, "vars": {n: getattr(self, n) for n in self._spec},
+                "ready": self._ready, "internal": self.internal_state() if self._ready else None}
 
     def _set_fmu_state(self, state):
+        why = self._state_problem(state)
+        if why:
+            self._refuse(f"fmi2SetFMUstate: {why}; the instance keeps its state")
+            return
+        before = self._get_fmu_state()
+        try:
+            self._apply_state(state)
+        except Exception as e:                   # put back what was there, then say why
+            self._apply_state(before)
+            self._refuse(f"fmi2SetFMUstate: {type(e).__name__}: {e}; the instance keeps its state")
+
+    def _state_problem(self, state):
+        if isinstance(state, dict) and "invalid" in state:
+            return state["invalid"]
+        if not isinstance(state, dict) or not isinstance(state.get("vars"), dict):
+            return "not an FMU state of drillsim"
+        if state.get("model") != type(self).__name__:
+            return f"a state of {state.get('model')!r}, not of {type(self).__name__}"
+        unknown = sorted(set(state["vars"]) - set(self._spec))
+        if unknown:
+            return f"variables {unknown} are not in {type(self).__name__}"
+        return None
+
+    def _apply_state(self, state):
         for n, x in state["vars"].items():
             setattr(self, n, x)
         if state["internal"] is not None:
@@ -395,7 +418,7 @@ class SlaveBase(Fmi2Slave):
         self._ready = state["ready"]
         if self._ready:
             self._prepare_checks()               # (inputs re-checked at the next step)
-            self.tunable_changed = True      # re-check and re-apply the restored tunable values
+            self.tunable_changed = True          # re-check and re-apply the restored tunable values
 
     @staticmethod
     def _fmu_state_to_bytes(state) -> bytes:
@@ -403,7 +426,11 @@ class SlaveBase(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(b: bytes):
-        return json.loads(b.decode("utf-8"))
+        # no instance to log from here: a bad state is reported when it is set (fmi2SetFMUstate -> fmi2Error)
+        try:
+            return json.loads(b.decode("utf-8"))
+        except Exception as e:
+            return {"invalid": f"the serialized FMU state is not one of drillsim ({type(e).__name__}: {e})"}
 
     # ----- model description -----
     def to_xml(self, model_options=dict()):
