@@ -14,10 +14,12 @@ call in which the slave logged an error return fmi2Error:
   and every later ``doStep`` fails with the same reason;
 - a non-finite input or an invalid tunable parameter fails ``fmi2DoStep``; the instance keeps its last good
   state, so a host may restore a saved FMU state (or fix the input) and go on;
+- a wrong variable access (unknown value reference, wrong type, a fixed parameter after initialization) and a
+  foreign or corrupt FMU state fail their call and change nothing;
 - an unexpected exception inside the model is reported the same way, with its type and message.
 Where the FMU's binary has no adapter (``resources/drillsim_status_adapter.txt`` lists the platforms that have
 it: linux64 when a C compiler was found at build time; never win64) and when a slave is used directly from
-Python, a failed initialization raises after logging (pythonfmu: fmi2Fatal), and a failed step returns
+Python, a failing call raises after logging (pythonfmu: fmi2Fatal), except a failed step, which returns
 fmi2Discard.
 
 State: ``_get_fmu_state`` captures every registered variable plus ``internal_state()`` (the integrator's
