@@ -83,3 +83,4 @@ def test_plain_c_host_without_and_with_libpython(tmp_path):
     env.update(host_env())
     r = subprocess.run(args, env=env, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "10 steps: ok" in r.stdout, r.stdout + r.stderr
+    assert "doStep on a NULL instance: status 3" in r.stdout          # fmi2Error, not a crash

@@ -191,6 +191,7 @@ void fmi2FreeInstance(fmi2Component c) {
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n, const fmi2String categories[]) {
     size_t i;
+    if (!c) return fmi2Error;
     free_categories(A);
     A->debug = loggingOn == fmi2True;
     if (A->debug && n > 0 && categories) {
@@ -205,8 +206,9 @@ fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t n,
     return inner.fmi2SetDebugLogging(A->inner, fmi2True, 0, NULL);   /* the adapter filters */
 }
 
-/* Forward a call; the status rule of the header applies to every one. */
-#define DRILLSIM_CALL(expr) do { A->flagged = 0; return finish(A, (expr)); } while (0)
+/* Forward a call; the status rule of the header applies to every one. A NULL instance is an error, not a
+ * crash (there is no instance, hence no logger, to say more). */
+#define DRILLSIM_CALL(expr) do { if (!c) return fmi2Error; A->flagged = 0; return finish(A, (expr)); } while (0)
 
 fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean tolDefined, fmi2Real tol, fmi2Real t0,
                                fmi2Boolean stopDefined, fmi2Real t1) {

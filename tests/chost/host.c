@@ -48,6 +48,7 @@ int main(int argc, char **argv) {
         }
         printf("10 steps: ok\n");
         fmi2FreeInstance(c);
+        printf("doStep on a NULL instance: status %d\n", (int)fmi2DoStep(NULL, 0.0, 1e-3, fmi2True));
     }
     return 0;
 }
