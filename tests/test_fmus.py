@@ -472,3 +472,54 @@ def test_foreign_or_corrupt_state_is_refused_and_changes_nothing(fmus):
     assert rig.get("w_td") != w                  # still stepping from its own state
     rig.free()
     motor.free()
+
+
+ONE_SIMULATION = r'''
+import sys
+from fmpy import simulate_fmu
+simulate_fmu(sys.argv[1], stop_time=0.05, step_size=0.01)
+print("done", flush=True)
+'''
+
+
+@pytest.mark.skipif(__import__("shutil").which("valgrind") is None,
+                    reason="valgrind is not installed: the exit-time use-after-free check needs it")
+def test_no_use_after_free_at_exit_under_valgrind(fmus, tmp_path):
+    """pythonfmu 0.7 releases its interpreter state twice at exit (its library destructor
+    finalizePythonInterpreter works on a destroyed static): valgrind reports an invalid read there with
+    pythonfmu's own binary; the adapter's exit handler releases it once, first, and valgrind reports nothing."""
+    import os
+    from fmu_build.build import build
+    script = tmp_path / "one.py"
+    script.write_text(ONE_SIMULATION)
+    plain = build("DCMotor", tmp_path / "plain", adapter=None)
+    env = dict(os.environ, PYTHONMALLOC="malloc")
+    reports = {}
+    for name, fmu in (("adapter", fmus["DCMotor"]), ("plain", plain)):
+        r = subprocess.run(["valgrind", "--error-limit=no", sys.executable, str(script), str(fmu)], env=env,
+                           capture_output=True, text=True, timeout=600)
+        assert "done" in r.stdout, (name, r.stdout[-500:], r.stderr[-2000:])
+        reports[name] = r.stderr
+    assert "finalizePythonInterpreter" in reports["plain"]        # the check can see the bug ...
+    assert "finalizePythonInterpreter" not in reports["adapter"]  # ... and it is gone with the adapter
+
+
+REPEATED_SIMULATE = r'''
+import sys
+from fmpy import simulate_fmu
+for k in range(3):      # FMPy frees the instance and unloads the FMU's library after each run
+    r = simulate_fmu(sys.argv[1], stop_time=0.5, step_size=0.01)
+print("w_td", r["w_td"][-1], flush=True)
+'''
+
+
+def test_fmpy_simulate_fmu_repeatedly_then_a_normal_exit(fmus, tmp_path):
+    """Three fmpy.simulate_fmu runs in one process, then the interpreter's normal teardown, five times: with
+    pythonfmu's own binary such processes aborted at exit ("corrupted double-linked list", the double release
+    the valgrind test shows; 6 of 6 runs of this test failed before the adapter's exit handler)."""
+    script = tmp_path / "repeat.py"
+    script.write_text(REPEATED_SIMULATE)
+    for _ in range(5):
+        r = subprocess.run([sys.executable, str(script), str(fmus["DrillingRig"])], capture_output=True, text=True,
+                           timeout=300)
+        assert r.returncode == 0 and "w_td" in r.stdout, (r.returncode, r.stdout[-500:], r.stderr[-500:])

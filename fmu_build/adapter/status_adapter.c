@@ -18,7 +18,11 @@
  *      categories in fmi2SetDebugLogging, only those categories);
  *   3. a '%' in a message is doubled before it reaches the host, which may treat the message as a format.
  * Every other status, value and state passes through untouched.  pythonfmu's library is never unloaded
- * (pythonfmu 0.7 cannot be unloaded and loaded again in one process safely).
+ * (pythonfmu 0.7 cannot be unloaded and loaded again in one process safely): this library pins itself and
+ * the one it loads.  At exit, pythonfmu 0.7 releases its shared interpreter state twice (a static destructor,
+ * then its library destructor on the destroyed object), which corrupts the heap ("corrupted double-linked
+ * list"); an exit handler of ours, which runs before that static destructor, releases it once through
+ * pythonfmu's own finalizePythonInterpreter, and both later releases find nothing left to release.
  */
 #include <dlfcn.h>
 #include <pthread.h>
@@ -59,6 +63,12 @@ typedef struct {
 
 static const char *FATAL_PY = "Fatal py exception encountered";
 
+typedef void finalize_fn(void);
+static finalize_fn *inner_finalize;              /* pythonfmu's finalizePythonInterpreter */
+static void release_python_state(void) {
+    if (inner_finalize) inner_finalize();
+}
+
 /* Load pythonfmu's library from beside this one; NULL on success, else why not (static buffer). Called once
  * (pthread_once: hosts such as libcosim instantiate from several threads). */
 static const char *load_inner(void) {
@@ -90,6 +100,10 @@ static const char *load_inner(void) {
     if (!inner.name) { snprintf(why, sizeof why, "drillsim adapter: %s has no %s", path, #name); return why; }
     DRILLSIM_FORWARDED(DRILLSIM_LOAD)
 #undef DRILLSIM_LOAD
+    /* pin this library: a host's dlclose must not run the exit handler below while pythonfmu stays loaded */
+    dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE);
+    inner_finalize = (finalize_fn *)dlsym(inner.lib, "finalizePythonInterpreter");
+    if (inner_finalize) atexit(release_python_state);   /* registered after pythonfmu's statics: runs first */
     return NULL;
 }
 
