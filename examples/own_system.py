@@ -37,5 +37,3 @@ def run(stop_time=12.0, step=1e-3, show_plot=False):
 if __name__ == "__main__":
     d = run(show_plot=True)
     print(f"w_td at the end: {d['rig.w_td'][-1]:.3f} rad/s (set-point 2.5)")
-    import os
-    os._exit(0)

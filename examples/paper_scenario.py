@@ -21,5 +21,3 @@ if __name__ == "__main__":
     for name, w in s["windows"].items():
         print(f"{name:8s} severity {w['severity']:.3f}  stick-slip {w['stick_slip']}")
     print("figures in", Path("out/examples").resolve())
-    import os
-    os._exit(0)      # pythonfmu teardown (README: What a host needs)
