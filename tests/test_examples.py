@@ -21,3 +21,14 @@ def test_own_system_example():
     d = _load("own_system").run(stop_time=8.0)
     assert abs(d["rig.w_td"][-1] - 2.5) < 0.3       # follows the stepped set-point
     assert d["rig.w_bit"].max() > 0.2               # the bit broke away
+
+
+def test_examples_run_as_scripts_and_exit_normally(tmp_path):
+    """As a user runs them: `python examples/x.py`, ending with the interpreter's normal teardown."""
+    import subprocess
+    import sys
+    for name, words in (("paper_scenario", "severity"), ("own_system", "w_td at the end")):
+        r = subprocess.run([sys.executable, str(EX / f"{name}.py")], cwd=tmp_path, capture_output=True, text=True,
+                           timeout=600, env={**__import__("os").environ,
+                                             "PYTHONPATH": str(Path(__file__).parents[1])})
+        assert r.returncode == 0 and words in r.stdout, (name, r.returncode, r.stdout[-500:], r.stderr[-1000:])
