@@ -148,6 +148,8 @@ def test_memory_flat_when_state_saved_every_step(fmus):
     ("DCMotor", "L_arm", -1e-3, ["L_arm must be > 0", "-0.001"]),
     ("SpeedController", "y_min", 30.0, ["y_max must be > y_min", "30.0"]),
     ("BitTorqueController", "mode", "sometimes", ["mode must be one of", "sometimes"]),
+    # a '%' reaches the host intact (the adapter doubles it for hosts that treat messages as formats)
+    ("BitTorqueController", "mode", "50%s%%", ["mode must be one of", "'50%s%%'"]),
 ])
 def test_invalid_parameter_fails_initialization_with_message(fmus, name, param, value, words):
     inst = Instance(load_fmu(fmus[name]), f"bad_{name}")

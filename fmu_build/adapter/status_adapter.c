@@ -121,23 +121,17 @@ static int wanted(const Adapter *a, fmi2Status status, fmi2String category) {
     return 0;
 }
 
-/* pythonfmu passes each message as the format with no arguments; the host gets it with any '%' doubled. */
-static void adapter_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                           fmi2String message, ...) {
-    Adapter *a = (Adapter *)env;
+/* Hand a finished message to a host logger, which may treat it as a format: any '%' doubled. */
+static void emit(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status status, fmi2String category,
+                 const char *message) {
     const char *p;
     char *escaped, *q;
     size_t n = 0;
-    if (!a) return;
-    if (category && strcmp(category, "logStatusError") == 0) a->flagged = 1;
-    if (a->flagged && status == fmi2Fatal && message && strncmp(message, FATAL_PY, strlen(FATAL_PY)) == 0)
-        return;                                   /* replaced by the slave's own message and fmi2Error */
-    if (!a->host.logger || !wanted(a, status, category)) return;
-    if (a->flagged && status == fmi2Fatal) status = fmi2Error;
+    if (!cb || !cb->logger) return;
     if (!message) message = "";
     for (p = message; *p; p++) n += (*p == '%');
     if (n == 0) {
-        a->host.logger(a->host.componentEnvironment, name, status, category, message);
+        cb->logger(cb->componentEnvironment, name, status, category, message);
         return;
     }
     escaped = (char *)malloc(strlen(message) + n + 1);
@@ -147,8 +141,21 @@ static void adapter_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2St
         if (*p == '%') *q++ = '%';
     }
     *q = '\0';
-    a->host.logger(a->host.componentEnvironment, name, status, category, escaped);
+    cb->logger(cb->componentEnvironment, name, status, category, escaped);
     free(escaped);
+}
+
+/* pythonfmu passes each message as the format with no arguments. */
+static void adapter_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                           fmi2String message, ...) {
+    Adapter *a = (Adapter *)env;
+    if (!a) return;
+    if (category && strcmp(category, "logStatusError") == 0) a->flagged = 1;
+    if (a->flagged && status == fmi2Fatal && message && strncmp(message, FATAL_PY, strlen(FATAL_PY)) == 0)
+        return;                                   /* replaced by the slave's own message and fmi2Error */
+    if (!wanted(a, status, category)) return;
+    if (a->flagged && status == fmi2Fatal) status = fmi2Error;
+    emit(&a->host, name, status, category, message);
 }
 
 static fmi2Status finish(Adapter *a, fmi2Status s) {
@@ -169,8 +176,7 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     pthread_once(&load_once, load_inner_once);
     why = load_error;
     if (why) {
-        if (functions && functions->logger)
-            functions->logger(functions->componentEnvironment, name, fmi2Error, "logStatusError", why);
+        emit(functions, name, fmi2Error, "logStatusError", why);
         return NULL;
     }
     a = (Adapter *)calloc(1, sizeof *a);
