@@ -12,6 +12,7 @@ debug logging off. Without a C compiler the build keeps pythonfmu's binary and w
 from __future__ import annotations
 
 import os
+import shlex
 import shutil
 import subprocess
 import tempfile
@@ -46,11 +47,15 @@ def compile_adapter(out_dir) -> Path | None:
         warnings.warn("no C compiler (cc, gcc or $CC) found: the FMUs keep pythonfmu's binary, which reports an "
                       "invalid parameter or input as fmi2Fatal/fmi2Discard instead of fmi2Error", stacklevel=2)
         return None
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-std=c99", "-D_GNU_SOURCE",
+    cmd = [*shlex.split(cc), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-std=c99", "-D_GNU_SOURCE",
            "-pthread", "-I", str(Path(fmpy.__file__).parent / "c-code"), str(ADAPTER_SRC), "-o", str(out), "-ldl"]
-    r = subprocess.run(cmd, capture_output=True, text=True)
-    if r.returncode != 0:
-        warnings.warn(f"compiling the status adapter failed ({' '.join(cmd)}):\n{r.stderr}\nthe FMUs keep "
+    try:
+        r = subprocess.run(cmd, capture_output=True, text=True)
+        problem = r.stderr if r.returncode != 0 else None
+    except OSError as e:                         # $CC names no program
+        problem = str(e)
+    if problem is not None:
+        warnings.warn(f"compiling the status adapter failed ({' '.join(cmd)}):\n{problem}\nthe FMUs keep "
                       "pythonfmu's binary (fmi2Fatal/fmi2Discard instead of fmi2Error)", stacklevel=2)
         return None
     return out

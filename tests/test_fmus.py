@@ -525,3 +525,16 @@ def test_fmpy_simulate_fmu_repeatedly_then_a_normal_exit(fmus, tmp_path):
         r = subprocess.run([sys.executable, str(script), str(fmus["DrillingRig"])], capture_output=True, text=True,
                            timeout=300)
         assert r.returncode == 0 and "w_td" in r.stdout, (r.returncode, r.stdout[-500:], r.stderr[-500:])
+
+
+def test_build_without_a_working_c_compiler_warns_and_keeps_pythonfmus_binary(tmp_path, monkeypatch):
+    import zipfile
+    from fmu_build.build import build, compile_adapter
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    with pytest.warns(UserWarning, match="compiling the status adapter failed|no C compiler"):
+        assert compile_adapter(tmp_path) is None
+    with pytest.warns(UserWarning, match="fmi2Fatal/fmi2Discard instead of fmi2Error"):
+        fmu = build("DCMotor", tmp_path / "fmus")
+    names = zipfile.ZipFile(fmu).namelist()
+    assert "binaries/linux64/DCMotor.so" in names and "binaries/linux64/DCMotor_pythonfmu.so" not in names
+    assert "resources/drillsim_status_adapter.txt" not in names
