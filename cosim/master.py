@@ -345,12 +345,12 @@ def run(system: System, writers=(), progress=None) -> RunResult:
             An instance's inputs are set only when they changed (FMI: an input keeps its value until set)."""
             for k in range(n_steps):
                 t = t0 + k * h
-                for sl, cset, cstep, cget, comp, ivr, nin, ival, pick, ovr, nout, oval, a, b, last in plan:
+                for sl, cset, cstep, cget, comp, ivr, nin, ival, pick, ovr, nout, oval, a, b in plan:
                     cur[0] = sl
                     if nin:
                         new = pick(values)
-                        if new != last[0]:
-                            ival[:] = last[0] = new
+                        if new != sl.last:
+                            ival[:] = sl.last = new
                             st = cset(comp, ivr, nin, ival)
                             if st > 1:
                                 raise FMICallException("fmi2SetReal", st)
@@ -371,8 +371,7 @@ def run(system: System, writers=(), progress=None) -> RunResult:
         fast = gs and not ev_steps and all(sl.m == 1 and not sl.gs_refresh and sl.plain for sl in seq)
         if fast:
             plan = [(sl, sl.c_set, sl.c_step, sl.c_get, sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val,
-                     sl.pick if sl.n_in else None, sl.c_out_vr, sl.n_out, sl.c_out_val, sl.out_start, sl.out_end,
-                     [sl.last])
+                     sl.pick if sl.n_in else None, sl.c_out_vr, sl.n_out, sl.c_out_val, sl.out_start, sl.out_end)
                     for sl in seq]
             done = [0]
             try:

@@ -23,10 +23,10 @@ __all__ = ["run_scenario", "system_for", "summarize", "ensure_fmus"]
 
 
 def _timing(r, system):
-    """Wall time split: loading/initializing the FMUs [s] and the steps' real-time factor."""
-    steps = r.wall_s - r.init_s
-    return {"init_s": round(r.init_s, 3),
-            "steps_real_time_factor": (r.t_end - system.start_time) / steps if steps > 0 else None}
+    """Real-time factor of the run, and its split: loading/initializing the FMUs [s], the steps' factor."""
+    span, steps = r.t_end - system.start_time, r.wall_s - r.init_s
+    return {"real_time_factor": span / r.wall_s if r.wall_s else None, "init_s": round(r.init_s, 3),
+            "steps_real_time_factor": span / steps if steps > 0 else None}
 
 
 def ensure_fmus(build_dir=DEFAULT_DIR, log=print):
@@ -100,7 +100,6 @@ def summarize(csv_path, sc: Scenario, result, system):
     wb_key = next((k for k in d if k.endswith(".w_bit")), None)
     out = {"scenario": sc.name, "success": result.success, "message": result.message, "t_end": result.t_end,
            "steps": result.steps, "wall_s": round(result.wall_s, 3),
-           "real_time_factor": (result.t_end - system.start_time) / result.wall_s if result.wall_s else None,
            **_timing(result, system),
            "algorithm": system.algorithm, "step": system.step,
            "instances": {n: {"fmu": str(i.fmu), "step_multiple": i.step_multiple} for n, i in system.instances.items()},
@@ -169,7 +168,6 @@ def _run_ssp(path, out, step, algorithm, plots, progress):
     r, csv_path = _run_to_files(system, stem, progress)
     summary = {"ssp": str(path), "success": r.success, "message": r.message, "t_end": r.t_end, "steps": r.steps,
                "wall_s": round(r.wall_s, 3), "algorithm": system.algorithm, "step": system.step,
-               "real_time_factor": (r.t_end - system.start_time) / r.wall_s if r.wall_s else None,
                **_timing(r, system)}
     r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
     if plots:
