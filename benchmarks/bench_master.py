@@ -3,7 +3,7 @@
     .venv/bin/python benchmarks/bench_master.py [--steps 20000] [--rounds 3] [--hour]
 
 1. A two-FMU feedback system (SpeedController <-> DCMotor, both ours, cheap to step) run N steps by
-   - our master (cosim.master.run),
+   - our master (cosim.core.master.run),
    - a plain FMPy FMU2Slave loop (FMPy's wrappers, one call per variable group),
    - the same loop on the raw ctypes functions (the floor for a Python master),
    - libcosim (libcosimpy, fixed-step algorithm, in-process),
@@ -31,12 +31,12 @@ sys.path.insert(0, str(ROOT))
 
 from fmu_build.build import build_all  # noqa: E402
 
-from cosim.fmi import Instance, load_fmu  # noqa: E402
-from cosim.master import run  # noqa: E402
-from cosim.results import CsvWriter  # noqa: E402
-from cosim.runner import system_for  # noqa: E402
-from cosim.scenario import load  # noqa: E402
-from cosim.system import Component as SysInst, Connection, Signal, System  # noqa: E402
+from cosim.core.fmi import Instance, load_fmu  # noqa: E402
+from cosim.core.master import run  # noqa: E402
+from cosim.core.results import CsvWriter  # noqa: E402
+from cosim.rig.runner import system_for  # noqa: E402
+from cosim.rig.scenario import load  # noqa: E402
+from cosim.core.system import Component as SysInst, Connection, Signal, System  # noqa: E402
 
 H = 1e-3
 
@@ -232,7 +232,7 @@ def main():
     print(f"   step 1 ms for the plant, 10 ms for the bit controller, recorded every 0.01 s: {min(walls):.2f} s "
           f"wall (best of 5), {40 / min(walls):.0f}x real time")
     # the same scenario as an SSP in fmpy.ssp (FMPy's own SSP runner), 10 ms
-    from cosim.ssp import export_ssp
+    from cosim.interop.ssp import export_ssp
     sc = load("bit_torque_15s")
     ssp = export_ssp(system_for(sc, build_dir=d), ROOT / "out" / "bench" / "paper.ssp", name="paper")
     import subprocess

@@ -1,26 +1,40 @@
-"""The ``drillsim`` command line. Each subcommand is defined next to the function it calls."""
+"""The ``drillsim`` command line. Each subcommand is a pair: ``_args_X(parser)`` declares its arguments and
+``_cmd_X(args)`` runs it, side by side; :data:`COMMANDS` lists them in the order ``drillsim --help`` shows."""
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
-__all__ = ["main"]
+__all__ = ["main", "entry", "COMMANDS"]
 
 
-def _cmd_report(a):
-    from .paper import report
-    C, _, _ = report(a.out, n_phases=a.phases, with_sensitivity=not a.no_sensitivity)
-    bad = [c for c in C if not c.holds]
-    print(f"\nwrote {a.out}/report.md: {len(C) - len(bad)}/{len(C)} claims hold")
-    for c in bad:
-        print(f"  NOT reproduced: {c.id}: {c.claim}: {c.ours}")
-    return 0
+def _build_dir_arg(p):
+    from .rig.fmus import BUILD_DIR
+    p.add_argument("--build-dir", default=None, help=f"where our FMUs are, built if missing (default: {BUILD_DIR})")
+
+
+def _layout_arg(p, default=None):
+    from .rig.layouts import LAYOUTS
+    p.add_argument("--layout", choices=list(LAYOUTS), default=default,
+                   help="how the rig is cut into FMUs (default: " + (default or "the scenario's, else rig") + ")")
+
+
+def _args_build(p):
+    from .rig.fmus import BUILD_DIR
+    p.add_argument("names", nargs="*", help="FMUs to build (default: all)")
+    p.add_argument("--dest", default=None, help=f"output folder (default: {BUILD_DIR})")
+    p.add_argument("--docs", default=None, help="also write the variable table (markdown) to this file")
 
 
 def _cmd_build(a):
-    from fmu_build.build import build_all, FMU_NAMES
-    from .fmu_docs import write_variable_table
-    paths = build_all(a.dest, names=a.names or FMU_NAMES)
+    from fmu_build.build import FMU_NAMES, build_all
+    from .interop.fmu_docs import write_variable_table
+    from .rig.fmus import BUILD_DIR
+    unknown = sorted(set(a.names) - set(FMU_NAMES))
+    if unknown:
+        raise ValueError(f"unknown FMU(s) {unknown}; valid: {list(FMU_NAMES)}")
+    paths = build_all(a.dest or BUILD_DIR, names=a.names or FMU_NAMES)
     for p in paths:
         print(f"built {p}")
     if a.docs:
@@ -28,23 +42,54 @@ def _cmd_build(a):
     return 0
 
 
-def _cmd_host_env(a):
-    from .hostenv import shell_exports
-    print(shell_exports())
+def _args_list(p):
+    _build_dir_arg(p)
+
+
+def _cmd_list(a):
+    from .rig.fmus import BUILD_DIR, FMU_NAMES, fmu_path
+    from .rig.scenario import list_scenarios, load
+    print("scenarios:")
+    for n in list_scenarios():
+        print(f"  {n:28s} {load(n).title}")
+    print(f"FMUs (drillsim build -> {a.build_dir or BUILD_DIR}):")
+    for n in FMU_NAMES:
+        print(f"  {n:28s} {'built' if fmu_path(n, a.build_dir).exists() else 'not built'}")
     return 0
 
 
-def _cmd_run(a):
-    from .runner import run_scenario
+def _args_run(p):
+    from .core.system import ALGORITHMS
+    p.add_argument("scenario", help="shipped scenario name, a .toml file, an .ssp archive or an unpacked SSP folder")
+    _layout_arg(p)
+    p.add_argument("--algorithm", choices=list(ALGORITHMS), default=None)
+    p.add_argument("--step", type=float, default=None, help="base communication step [s]")
+    p.add_argument("--out", default="out", help="output folder (default: out)")
+    _build_dir_arg(p)
+    p.add_argument("--multiple", action="append", metavar="INSTANCE=M",
+                   help="step INSTANCE every M base steps (repeatable)")
+    p.add_argument("--output-interval", type=float, metavar="DT",
+                   help="record every DT seconds (a whole multiple of the step; default: the scenario's)")
+    p.add_argument("--record", metavar="NAMES",
+                   help="comma-separated instance.variable names to record (default: the layout's set)")
+    p.add_argument("--no-plot", action="store_true")
+
+
+def _multiples(specs):
     mult = {}
-    for spec in a.multiple or []:
+    for spec in specs or []:
         name, _, m = spec.partition("=")
-        if not m.isdigit():
+        if not m.isdigit() or int(m) < 1:
             raise ValueError(f"--multiple must be INSTANCE=M with M a whole number >= 1, got {spec!r}")
         mult[name] = int(m)
-    from .runner import stability_warning
-    from .scenario import load
-    from pathlib import Path
+    return mult
+
+
+def _cmd_run(a):
+    from .rig.layouts import stability_warning
+    from .rig.runner import run_scenario
+    from .rig.scenario import load
+    mult = _multiples(a.multiple)
     if Path(a.scenario).suffix != ".ssp" and not Path(a.scenario).is_dir():
         sc = load(a.scenario)
         if sc.system is None:
@@ -55,78 +100,104 @@ def _cmd_run(a):
     r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
                               build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult,
                               output_interval=a.output_interval, record=record)
+    _print_run(r, summary)
+    return 0 if r.success else 1
+
+
+def _print_run(r, summary):
     if summary.get("diverged"):
         print("drillsim run: warning: the top-drive speed left w_ref +- 1 rad/s: the co-simulation diverged "
               "(smaller step, or another layout; docs/coupling.md)", file=sys.stderr)
-    rt = summary.get("real_time_factor")
-    srt = summary.get("steps_real_time_factor")
-    if rt:
+    rt, srt = summary.get("real_time_factor"), summary.get("steps_real_time_factor")
+    if rt and r.success:
         print(f"{summary.get('scenario') or summary.get('ssp')}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real "
               f"time" + (f"; {r.init_s:.2f} s of it loading and initializing the FMUs, the steps {srt:.0f}x)"
                          if srt else ")"))
-    else:
-        print(r.message)
-    if "onset" in summary:
+    if summary.get("onset") is not None:
         print(f"  onset {summary['onset']:.3f} s")
     for k, w in summary.get("windows", {}).items():
         print(f"  {k:12s} [{w['t0']:g}, {w['t1']:g}] s: severity {w['severity']:.3f}, stick fraction "
               f"{w['stick_fraction']:.2f}, period {w['period']:.3f} s, stick-slip {w['stick_slip']}")
-    for kind, p in r.outputs.items():
+    for p in r.outputs.values():
         for q in (p if isinstance(p, list) else [p]):
             print(f"  wrote {q}")
     if not r.success:
         print(f"drillsim run: {r.message}", file=sys.stderr)
-        return 1
-    return 0
+
+
+def _args_plot(p):
+    p.add_argument("result", help="a result CSV of drillsim run")
+    p.add_argument("--out", default=None, help="output prefix (default: next to the CSV)")
 
 
 def _cmd_plot(a):
-    from pathlib import Path
-    from .plotting import plot_pair
-    from .results import read_csv
+    from .core.results import read_csv
+    from .rig.plotting import plot_pair
+    if not Path(a.result).is_file():
+        raise ValueError(f"result file {a.result} does not exist")
     d = read_csv(a.result)
-    stem = Path(a.result).with_suffix("")
-    for p in plot_pair(d, a.out or stem, title=Path(a.result).stem):
+    for p in plot_pair(d, a.out or Path(a.result).with_suffix(""), title=Path(a.result).stem):
         print(f"wrote {p}")
     return 0
 
 
+def _args_validate(p):
+    p.add_argument("scenarios", nargs="*")
+    p.add_argument("--out", default="out/validate")
+    _build_dir_arg(p)
+    _layout_arg(p, "rig")
+
+
 def _cmd_validate(a):
-    from .validate import validate_all
+    from .studies.validate import validate_all
     rep = validate_all(a.out, a.build_dir, a.scenarios or None, a.layout)
     bad = {k: v for k, v in rep.items() if v}
     print(f"{len(rep) - len(bad)}/{len(rep)} scenarios match their reference traces")
     return 1 if bad else 0
 
 
+def _args_report(p):
+    p.add_argument("--out", default="out", help="output folder (default: out)")
+    p.add_argument("--phases", type=int, default=60, help="phases of the phase sweep (0: skip)")
+    p.add_argument("--no-sensitivity", action="store_true", help="skip the element-damping sensitivity study")
+
+
+def _cmd_report(a):
+    from .studies.paper import report
+    claims, _, _ = report(a.out, n_phases=a.phases, with_sensitivity=not a.no_sensitivity)
+    bad = [c for c in claims if not c.holds]
+    print(f"\nwrote {a.out}/report.md: {len(claims) - len(bad)}/{len(claims)} claims hold")
+    for c in bad:
+        print(f"  NOT reproduced: {c.id}: {c.claim}: {c.ours}")
+    return 0
+
+
+def _args_coupling(p):
+    p.add_argument("--out", default="docs")
+    _build_dir_arg(p)
+
+
 def _cmd_coupling(a):
-    from .coupling import coupling_study
+    from .studies.coupling import coupling_study
     coupling_study(a.out, a.build_dir)
-    print(f"wrote {a.out}/coupling.md, {a.out}/coupling.png")
+    print(f"wrote {a.out}/coupling.md, {a.out}/coupling.png and the stability limits")
     return 0
 
 
-def _cmd_modelica(a):
-    from .modelica import write_paper_record
-    print(f"wrote {write_paper_record()}")
-    return 0
-
-
-def _cmd_crosscheck(a):
-    from pathlib import Path
-    from fmu_build.build import FMU_NAMES
-    from .crosscheck import write_crosscheck
-    from .runner import ensure_fmus
-    ensure_fmus(a.build_dir)
-    for d in write_crosscheck(a.root, {n: Path(a.build_dir) / f"{n}.fmu" for n in FMU_NAMES}):
-        print(f"wrote {d}")
-    return 0
+def _args_export_ssp(p):
+    p.add_argument("scenario")
+    p.add_argument("out")
+    _layout_arg(p)
+    p.add_argument("--step", type=float, default=None)
+    _build_dir_arg(p)
+    p.add_argument("--proxyfmu", action="store_true", help="sources as proxyfmu:// (ecos: one process per instance)")
 
 
 def _cmd_export_ssp(a):
-    from .runner import ensure_fmus, system_for
-    from .scenario import load
-    from .ssp import export_ssp
+    from .interop.ssp import export_ssp
+    from .rig.fmus import ensure_fmus
+    from .rig.runner import system_for
+    from .rig.scenario import load
     sc = load(a.scenario)
     ensure_fmus(a.build_dir)
     s = system_for(sc, layout=a.layout, step=a.step, build_dir=a.build_dir)
@@ -134,96 +205,90 @@ def _cmd_export_ssp(a):
     return 0
 
 
-def _cmd_list(a):
-    from pathlib import Path
-    from fmu_build.build import FMU_NAMES, DEFAULT_DIR
-    from .scenario import list_scenarios, load
-    print("scenarios:")
-    for n in list_scenarios():
-        print(f"  {n:28s} {load(n).title}")
-    print(f"FMUs (drillsim build -> {DEFAULT_DIR}):")
-    for n in FMU_NAMES:
-        p = Path(DEFAULT_DIR) / f"{n}.fmu"
-        print(f"  {n:28s} {'built' if p.exists() else 'not built'}")
+def _args_crosscheck(p):
+    p.add_argument("root", help="folder to write fmus/2.0/cs/<platform>/drillsim/<version>/<Model>/ into")
+    _build_dir_arg(p)
+
+
+def _cmd_crosscheck(a):
+    from .interop.crosscheck import write_crosscheck
+    from .rig.fmus import FMU_NAMES, ensure_fmus, fmu_path
+    ensure_fmus(a.build_dir)
+    for d in write_crosscheck(a.root, {n: fmu_path(n, a.build_dir) for n in FMU_NAMES}):
+        print(f"wrote {d}")
     return 0
 
 
+def _args_reference(p):
+    from .rig.compare import REFERENCE_DIR
+    p.add_argument("scenarios", nargs="*", help="scenario names (default: all with a reference)")
+    p.add_argument("--dir", default=str(REFERENCE_DIR), help="where to write (default: the package's traces)")
+    p.add_argument("--rtol", type=float, default=1e-10)
+
+
 def _cmd_reference(a):
-    from .reference_traces import regenerate
+    from .studies.reference_traces import regenerate
     for p in regenerate(a.dir, names=a.scenarios or None, rtol=a.rtol):
         print(f"wrote {p}")
     return 0
 
 
-def main(argv=None):
-    ap = argparse.ArgumentParser(prog="drillsim", description=__doc__)
+def _args_modelica(p):
+    from .interop.modelica import PACKAGE
+    p.add_argument("--package", default=str(PACKAGE), help=f"the Modelica package folder (default: {PACKAGE})")
+
+
+def _cmd_modelica(a):
+    from .interop.modelica import write_paper_record
+    print(f"wrote {write_paper_record(a.package)}")
+    return 0
+
+
+def _args_host_env(p):
+    pass
+
+
+def _cmd_host_env(a):
+    from .interop.hostenv import shell_exports
+    print(shell_exports())
+    return 0
+
+
+# name -> (help, declare arguments, run)
+COMMANDS = {
+    "build": ("build the five FMUs with pythonfmu", _args_build, _cmd_build),
+    "list": ("list the shipped scenarios and whether the FMUs are built", _args_list, _cmd_list),
+    "run": ("run a scenario (or an SSP) through the co-simulation master", _args_run, _cmd_run),
+    "plot": ("replot a result CSV (the paper's figure pairs) without rerunning", _args_plot, _cmd_plot),
+    "validate": ("run every scenario with a reference trace through the master and compare (exit 1 on any "
+                 "failure)", _args_validate, _cmd_validate),
+    "report": ("the paper's findings at physics level: report.md, CSV and PNG", _args_report, _cmd_report),
+    "coupling": ("coupling study: layouts x algorithms x steps vs the reference", _args_coupling, _cmd_coupling),
+    "export-ssp": ("write a scenario's system as an SSP 1.0 archive (with the FMUs)", _args_export_ssp,
+                   _cmd_export_ssp),
+    "crosscheck": ("write FMI cross-check folders (FMU, _in.csv, _ref.csv, _ref.opt)", _args_crosscheck,
+                   _cmd_crosscheck),
+    "reference": ("regenerate the reference traces (tight-tolerance stiff solver)", _args_reference, _cmd_reference),
+    "modelica": ("regenerate modelica/DrillString/Parameters/Paper.mo from the paper set", _args_modelica,
+                 _cmd_modelica),
+    "host-env": ("print the environment a C/C++ host needs to run our pythonfmu FMUs", _args_host_env,
+                 _cmd_host_env),
+}
+
+
+def parser():
+    ap = argparse.ArgumentParser(prog="drillsim", description="Co-simulation of torsional stick-slip in slender "
+                                 "drilling systems (Sampaio & Weber's rig): FMUs, master, studies.")
     sub = ap.add_subparsers(dest="cmd", required=True)
-    p = sub.add_parser("report", help="run the paper's scenarios and studies at physics level; write report.md, "
-                                      "CSV and PNG")
-    p.add_argument("--out", default="out", help="output folder (default: out)")
-    p.add_argument("--phases", type=int, default=60, help="phases of the phase sweep (0: skip)")
-    p.add_argument("--no-sensitivity", action="store_true", help="skip the element-damping sensitivity study")
-    p.set_defaults(fn=_cmd_report)
-    p = sub.add_parser("build", help="build the FMUs with pythonfmu")
-    p.add_argument("names", nargs="*", help="FMUs to build (default: all)")
-    p.add_argument("--dest", default="build/fmus", help="output folder (default: build/fmus, git-ignored)")
-    p.add_argument("--docs", default=None, help="also write the variable table (markdown) to this file")
-    p.set_defaults(fn=_cmd_build)
-    p = sub.add_parser("host-env", help="print the environment a C/C++ host needs to run our pythonfmu FMUs")
-    p.set_defaults(fn=_cmd_host_env)
-    p = sub.add_parser("run", help="run a scenario through the co-simulation master")
-    p.add_argument("scenario", help="shipped scenario name, a .toml file, an .ssp archive or an unpacked SSP folder")
-    p.add_argument("--layout", choices=("rig", "rig_pi", "components"), default=None,
-                   help="how the rig is cut into FMUs (default: the scenario's, else rig)")
-    p.add_argument("--algorithm", choices=("jacobi", "gauss-seidel"), default=None)
-    p.add_argument("--step", type=float, default=None, help="base communication step [s]")
-    p.add_argument("--out", default="out", help="output folder (default: out)")
-    p.add_argument("--build-dir", default="build/fmus", help="where our FMUs are (built if missing)")
-    p.add_argument("--multiple", action="append", metavar="INSTANCE=M",
-                   help="step INSTANCE every M base steps (repeatable)")
-    p.add_argument("--output-interval", type=float, metavar="DT",
-                   help="record every DT seconds (a whole multiple of the step; default: the scenario's)")
-    p.add_argument("--record", metavar="NAMES",
-                   help="comma-separated instance.variable names to record (default: the layout's set)")
-    p.add_argument("--no-plot", action="store_true")
-    p.set_defaults(fn=_cmd_run)
-    p = sub.add_parser("plot", help="replot a result CSV (the paper's figure pairs) without rerunning")
-    p.add_argument("result")
-    p.add_argument("--out", default=None, help="output prefix (default: next to the CSV)")
-    p.set_defaults(fn=_cmd_plot)
-    p = sub.add_parser("validate", help="build the FMUs, run every scenario with a reference trace through the "
-                                        "master and compare (exit code 1 on any failure)")
-    p.add_argument("scenarios", nargs="*")
-    p.add_argument("--out", default="out/validate")
-    p.add_argument("--build-dir", default="build/fmus")
-    p.add_argument("--layout", default="rig", choices=("rig", "rig_pi", "components"))
-    p.set_defaults(fn=_cmd_validate)
-    p = sub.add_parser("coupling", help="coupling study: layouts x algorithms x steps vs the reference")
-    p.add_argument("--out", default="docs")
-    p.add_argument("--build-dir", default="build/fmus")
-    p.set_defaults(fn=_cmd_coupling)
-    p = sub.add_parser("modelica", help="regenerate modelica/DrillString/Parameters/Paper.mo from the paper set")
-    p.set_defaults(fn=_cmd_modelica)
-    p = sub.add_parser("crosscheck", help="write FMI cross-check folders (FMU, _in.csv, _ref.csv, _ref.opt)")
-    p.add_argument("root", help="folder to write fmus/2.0/cs/<platform>/drillsim/<version>/<Model>/ into")
-    p.add_argument("--build-dir", default="build/fmus")
-    p.set_defaults(fn=_cmd_crosscheck)
-    p = sub.add_parser("export-ssp", help="write a scenario's system as an SSP 1.0 archive (with the FMUs)")
-    p.add_argument("scenario")
-    p.add_argument("out")
-    p.add_argument("--layout", default=None, choices=("rig", "rig_pi", "components"))
-    p.add_argument("--step", type=float, default=None)
-    p.add_argument("--build-dir", default="build/fmus")
-    p.add_argument("--proxyfmu", action="store_true", help="sources as proxyfmu:// (ecos: one process per instance)")
-    p.set_defaults(fn=_cmd_export_ssp)
-    p = sub.add_parser("list", help="list the shipped scenarios")
-    p.set_defaults(fn=_cmd_list)
-    p = sub.add_parser("reference", help="regenerate the reference traces (tight-tolerance stiff solver)")
-    p.add_argument("scenarios", nargs="*", help="scenario names (default: all with a reference)")
-    p.add_argument("--dir", default="tests/reference")
-    p.add_argument("--rtol", type=float, default=1e-10)
-    p.set_defaults(fn=_cmd_reference)
-    a = ap.parse_args(argv)
+    for name, (help_, declare, run) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_, description=help_)
+        declare(p)
+        p.set_defaults(fn=run)
+    return ap
+
+
+def main(argv=None):
+    a = parser().parse_args(argv)
     try:
         return a.fn(a)
     except KeyboardInterrupt:
@@ -239,7 +304,7 @@ def entry():
     final teardown: pythonfmu 0.7's library can corrupt the heap there (NTNU-IHB/PythonFMU#228) after all
     results are written, which would turn a good run into an abort."""
     rc = main()
-    if "cosim.fmi" in sys.modules:
+    if "cosim.core.fmi" in sys.modules:
         import os
         sys.stdout.flush()
         sys.stderr.flush()

@@ -7,13 +7,11 @@ from __future__ import annotations
 
 
 def run(stop_time=12.0, step=1e-3, show_plot=False):
-    """Return {signal: numpy array} of the run (a sampled PI needs a step <= 1 ms with the paper's gains)."""
-    from cosim.master import run as run_master
-    from cosim.results import CsvWriter, read_csv
-    from cosim.runner import ensure_fmus
-    from cosim.system import Component, Connection, Event, Signal, System, fmu_path
-    import tempfile
-    from pathlib import Path
+    """Return the run's recorded signals (a numpy structured array; a sampled PI needs a step <= 1 ms with the
+    paper's gains)."""
+    import cosim
+    from cosim import Component, Connection, Event, Signal, System
+    from cosim.rig.fmus import ensure_fmus, fmu_path
     ensure_fmus(log=lambda *a: None)
     system = System(
         instances={"rig": Component("rig", fmu_path("DrillingRig"), 1, {"speed_loop": False}),
@@ -23,15 +21,14 @@ def run(stop_time=12.0, step=1e-3, show_plot=False):
         events=[Event(8.0, "rig.N_f", 30.0)],
         record=["rig.w_td", "rig.w_bit", "rig.tau_fric", "pi.y"],
         algorithm="gauss-seidel", step=step, stop_time=stop_time, output_interval=0.01)
-    csv = Path(tempfile.mkdtemp()) / "own.csv"
-    r = run_master(system, writers=[CsvWriter(csv)])
-    if not r.success:
-        raise RuntimeError(r.message)
-    data = read_csv(csv)
+    result = cosim.run(system)
+    if not result.success:
+        raise RuntimeError(result.message)
     if show_plot:
-        from cosim.plotting import plot_pair
-        print(plot_pair(data, csv.with_suffix(""), title="own system"))
-    return data
+        from cosim.rig.plotting import plot_pair
+        print(plot_pair({n: result.data[n] for n in result.data.dtype.names}, "out/examples/own_system",
+                        title="own system"))
+    return result.data
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""Build every FMU of the project with pythonfmu into a git-ignored folder (default ``build/fmus``).
+"""Build every FMU of the project with pythonfmu into one folder (:data:`DEFAULT_DIR`).
 
 Each FMU ships its slave script (unique module name = model name) and the ``fmu_build`` package under the
 same import name it has in the repo, plus ``requirements.txt`` (numpy, scipy) in ``resources/``.
@@ -24,7 +24,22 @@ __all__ = ["FMU_NAMES", "build", "build_all", "DEFAULT_DIR", "compile_adapter"]
 
 HERE = Path(__file__).resolve().parent
 SLAVES = HERE / "slaves"
-DEFAULT_DIR = HERE.parent / "build" / "fmus"
+
+
+def _default_dir() -> Path:
+    """Where ``drillsim build`` puts the FMUs and every command looks for them, from any working directory:
+    ``$DRILLSIM_FMU_DIR`` if set; in a source checkout (``pyproject.toml`` beside this package) its git-ignored
+    ``build/fmus``; for an installed package a per-user cache folder (``$XDG_CACHE_HOME`` or ``~/.cache``)."""
+    env = os.environ.get("DRILLSIM_FMU_DIR")
+    if env:
+        return Path(env).expanduser().resolve()
+    if (HERE.parent / "pyproject.toml").exists():
+        return HERE.parent / "build" / "fmus"
+    cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    return cache / "drillsim" / "fmus"
+
+
+DEFAULT_DIR = _default_dir()
 FMU_NAMES = ("DrillingRig", "DrillString", "DCMotor", "SpeedController", "BitTorqueController")
 
 
@@ -82,7 +97,6 @@ def _install_adapter(fmu: Path, adapter: Path, model_identifier: str):
 
 def build(name: str, dest=DEFAULT_DIR, adapter="compile") -> Path:
     """Build one FMU; return its path. ``adapter``: ``"compile"``, a compiled adapter's path, or ``None``."""
-    """Build one FMU; return its path."""
     from pythonfmu.builder import FmuBuilder
     from .slaves.base import MODEL_OPTIONS
     if name not in FMU_NAMES:

@@ -23,7 +23,7 @@ def pytest_sessionfinish(session, exitstatus):
 def pytest_unconfigure(config):
     import os
     import sys
-    if "status" in _exit and "cosim.fmi" in sys.modules:
+    if "status" in _exit and "cosim.core.fmi" in sys.modules:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_exit["status"])

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
 
-from cosim.master import run
-from cosim.results import MemoryWriter
-from cosim.system import Component, Connection, Event, Signal, System
+from cosim.core.master import run
+from cosim.core.results import MemoryWriter
+from cosim.core.system import Component, Connection, Event, Signal, System
 
 HERE = Path(__file__).parent / "cfmu"
 

@@ -41,7 +41,7 @@ def test_run_then_plot_without_rerunning(tmp_path):
 
 def test_failing_run_exits_nonzero_with_the_reason(tmp_path):
     bad = tmp_path / "bad.toml"
-    bad.write_text(Path(__file__).parents[1].joinpath("cosim", "scenarios", "baseline.toml").read_text()
+    bad.write_text(Path(__file__).parents[1].joinpath("cosim", "rig", "scenarios", "baseline.toml").read_text()
                    .replace('name = "baseline"', 'name = "bad"') + '\n[parameters]\nJ_bit = -1.0\n')
     r = drillsim("run", str(bad), "--out", str(tmp_path))
     assert r.returncode == 2 and "J_bit must be > 0" in r.stderr

@@ -5,7 +5,7 @@ import pytest
 from fmpy.cross_check import validate_result, validate_signal
 from fmpy.cross_check.validate_vendor_repo import read_csv as xc_read_csv, validate_test_fmu
 
-from cosim.crosscheck import CASES, simulate_case, write_crosscheck
+from cosim.interop.crosscheck import CASES, simulate_case, write_crosscheck
 
 
 @pytest.fixture(scope="module")

@@ -13,8 +13,16 @@ def _load(name):
 
 
 def test_paper_scenario_example(tmp_path):
-    s = _load("paper_scenario").run(out=tmp_path)
+    r = _load("paper_scenario").run(out=tmp_path)
+    s = r.summary
     assert s["windows"]["on"]["stick_slip"] is False and s["windows"]["before"]["stick_slip"] is True
+    assert r.data["time"][-1] == 40.0 and r.files["csv"].exists()
+
+
+def test_paper_scenario_example_honours_stop_time(tmp_path):
+    r = _load("paper_scenario").run(out=tmp_path, stop_time=16.0)
+    assert r.data["time"][-1] == 16.0 and r.summary["t_end"] == 16.0
+    assert set(r.summary["windows"]) == {"before"}          # only the windows that ended by 16 s
 
 
 def test_own_system_example():

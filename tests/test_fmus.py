@@ -8,11 +8,11 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from cosim.compare import compare
-from cosim.fmi import FmuError, Instance, load_fmu
-from cosim.fmu_docs import variable_table
-from cosim.results import read_csv
-from cosim.scenario import load
+from cosim.rig.compare import REFERENCE_DIR, compare
+from cosim.core.fmi import FmuError, Instance, load_fmu
+from cosim.interop.fmu_docs import variable_table
+from cosim.core.results import read_csv
+from cosim.rig.scenario import load
 from fmu_build.build import FMU_NAMES
 from fmu_build.physics import metrics
 from fmu_build.physics.controllers import bit_motor_voltage
@@ -254,7 +254,7 @@ def test_drilling_rig_alone_matches_reference(fmus, name):
     r = simulate_fmu(str(fmus["DrillingRig"]), start_values=start_values, stop_time=sc.stop_time, step_size=sc.step,
                      output_interval=sc.step, input=_rig_input(sc), output=["w_bit", "w_td", "tau_td", "tau_fric", "i_td"])
     res = {n: r[n] for n in r.dtype.names}
-    failures = compare(res, read_csv(f"tests/reference/{name}.csv"), windows=sc.windows)
+    failures = compare(res, read_csv(REFERENCE_DIR / f"{name}.csv"), w_ref=sc.params.w_ref, windows=sc.windows)
     assert not failures, "; ".join(map(str, failures))
 
 
@@ -343,7 +343,7 @@ def test_failed_initializations_do_not_corrupt_the_host(fmus, tmp_path):
 WITHOUT_ADAPTER = r'''
 import os, sys
 sys.path.insert(0, os.getcwd())
-from cosim.fmi import FmuError, Instance, load_fmu
+from cosim.core.fmi import FmuError, Instance, load_fmu
 inst = Instance(load_fmu(sys.argv[1]), "plain")
 inst.fmu.setupExperiment(startTime=0.0)
 inst.fmu.enterInitializationMode()

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from cosim.hostenv import host_env
-from cosim.results import read_csv
+from cosim.interop.hostenv import host_env
+from cosim.core.results import read_csv
+from cosim.rig.compare import REFERENCE_DIR
 from fmu_build.physics import metrics
 
 
@@ -46,7 +47,7 @@ def test_drilling_rig_in_ecos_cli(tmp_path):
     col = {h.split("::")[-1].split("[")[0]: i for i, h in enumerate(head)}
     t = np.array([float(r[col["time"]]) for r in rows[1:]])
     wb = np.array([float(r[col["w_bit"]]) for r in rows[1:]])
-    ref = read_csv(Path(__file__).parent / "reference" / "baseline.csv")
+    ref = read_csv(REFERENCE_DIR / "baseline.csv")
     on_ecos = metrics.onset_time(t, wb, 2.0)
     on_ref = metrics.onset_time(ref["time"], ref["w_bit"], 2.0)
     assert abs(on_ecos - on_ref) < 1e-3, (on_ecos, on_ref)

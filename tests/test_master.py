@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 import scipy.io
 
-from cosim.master import order_instances, run
-from cosim.reference_traces import REFERENCE_SCENARIOS
-from cosim.results import CsvWriter, MemoryWriter, read_csv
-from cosim.runner import run_scenario, system_for
-from cosim.scenario import load
-from cosim.system import Component, Connection, Event, Signal, System, SystemConfigError, parse_system
-from cosim.validate import validate_all
+from cosim.core.master import order_instances, run
+from cosim.studies.reference_traces import reference_scenarios
+from cosim.core.results import CsvWriter, MemoryWriter, read_csv
+from cosim.rig.runner import run_scenario, system_for
+from cosim.rig.scenario import load
+from cosim.core.system import Component, Connection, Event, Signal, System, SystemConfigError, parse_system
+from cosim.studies.validate import validate_all
 
 
 @pytest.fixture(scope="module")
@@ -26,7 +26,7 @@ def fmudir(tmp_path_factory):
 def test_validate_every_reference_scenario_through_the_master(fmudir, tmp_path):
     """What CI proves on every change: the FMUs, run by the master, still give the reference traces."""
     rep = validate_all(tmp_path, fmudir, log=lambda *a: None)
-    assert set(rep) == set(REFERENCE_SCENARIOS())
+    assert set(rep) == set(reference_scenarios())
     assert all(not v for v in rep.values()), {k: v for k, v in rep.items() if v}
 
 
@@ -53,9 +53,9 @@ def test_signals_transform_and_feedthrough(fmudir):
 
 def test_algebraic_loop_reported_with_variables(fmudir):
     s = _pi_system(fmudir, connections=[Connection("a.y", "b.u_m"), Connection("b.y", "a.u_m")])
-    s.validate()
+    infos = s.validate()
     with pytest.raises(SystemConfigError) as e:
-        order_instances(s)
+        order_instances(s, infos)
     assert "algebraic loop" in str(e.value) and "a.y -> b.u_m" in str(e.value) and "b.y -> a.u_m" in str(e.value)
 
 
@@ -75,7 +75,7 @@ def test_system_validation_lists_every_problem_with_valid_names(fmudir):
 
 def test_scenario_system_table_unknown_keys(fmudir):
     with pytest.raises(SystemConfigError, match="unknown key"):
-        parse_system({"instances": {"x": {"fmu": "DCMotor", "colour": 1}}}, 1.0, 0.1, 0.1, fmudir)
+        parse_system({"instances": {"x": {"fmu": "DCMotor", "colour": 1}}}, 1.0, 0.1, 0.1)
 
 
 @pytest.mark.parametrize("algorithm", ["jacobi", "gauss-seidel"])

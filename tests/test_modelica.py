@@ -1,6 +1,7 @@
 """The Modelica package: parsed by an independent Modelica grammar (modelica-builder's ANTLR grammar), laid out
 like the MSL, and holding exactly the Python paper set and the paper's scenarios."""
 import re
+from pathlib import Path
 
 import pytest
 from antlr4 import CommonTokenStream, FileStream
@@ -9,8 +10,10 @@ from modelica_builder.model import Model
 from modelica_builder.modelica_parser.modelicaLexer import modelicaLexer
 from modelica_builder.modelica_parser.modelicaParser import modelicaParser
 
-from cosim.modelica import PACKAGE, paper_record
-from cosim.scenario import load
+from cosim.interop.modelica import paper_record
+
+PACKAGE = Path(__file__).parents[1] / "modelica" / "DrillString"
+from cosim.rig.scenario import load
 from fmu_build.physics.params import PARAMETER_SETS
 
 FILES = sorted(PACKAGE.rglob("*.mo"))

@@ -1,8 +1,8 @@
 """The paper's findings, asserted claim by claim (the report's own numbers)."""
 import pytest
 
-from cosim.paper import report
-from cosim.scenario import list_scenarios
+from cosim.studies.paper import report
+from cosim.rig.scenario import list_scenarios
 
 
 @pytest.fixture(scope="module")

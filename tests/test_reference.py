@@ -5,18 +5,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from cosim.compare import compare, load_tolerances
-from cosim.reference_traces import REFERENCE_SCENARIOS, SIGNALS, reference_for
-from cosim.results import read_csv
-from cosim.scenario import load
+from cosim.rig.compare import compare, load_tolerances
+from cosim.studies.reference_traces import reference_scenarios, SIGNALS, reference_for
+from cosim.core.results import read_csv
+from cosim.rig.scenario import load
 from fmu_build.physics import metrics
 from fmu_build.physics.simulate import simulate
 
-REF = Path(__file__).parent / "reference"
+from cosim.rig.compare import REFERENCE_DIR as REF
 
 
 def test_every_reference_scenario_has_a_trace():
-    names = REFERENCE_SCENARIOS()
+    names = reference_scenarios()
     assert {"baseline", "bit_torque_15s", "bit_torque_14s", "bit_torque_13_25s", "bit_torque_accelerating"} <= set(names)
     for n in names:
         d = read_csv(REF / f"{n}.csv")
@@ -29,7 +29,7 @@ def test_every_reference_scenario_has_a_trace():
         assert c["max_abs_diff_before_onset"]["w_bit"] < 1e-8
 
 
-@pytest.mark.parametrize("name", REFERENCE_SCENARIOS())
+@pytest.mark.parametrize("name", reference_scenarios())
 def test_fast_stepper_matches_reference(name):
     sc = load(name)
     ref = read_csv(REF / f"{name}.csv")
@@ -43,7 +43,7 @@ def test_compare_catches_a_coarse_step():
     sc = load("baseline_ideal")
     ref = read_csv(REF / "baseline_ideal.csv")
     r = simulate(sc.params, sc.stop_time, 5e-3, h_max=5e-3)
-    failures = compare(r, ref, w_ref=2.0, windows=sc.windows)
+    failures = compare(r, ref, w_ref=sc.params.w_ref, windows=sc.windows)
     assert any("breakaway" in f.what or "period" in f.what for f in failures)
 
 

@@ -1,7 +1,7 @@
 """Scenario files: every shipped one loads; a bad one reports every problem at once, with valid names."""
 import pytest
 
-from cosim.scenario import ScenarioError, list_scenarios, load, parse
+from cosim.rig.scenario import ScenarioError, list_scenarios, load, parse
 
 
 def test_shipped_scenarios_load():

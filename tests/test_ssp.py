@@ -7,12 +7,12 @@ import zipfile
 import numpy as np
 import pytest
 
-from cosim.master import run
-from cosim.results import CsvWriter, read_csv
-from cosim.runner import system_for
-from cosim.scenario import load
-from cosim.ssp import export_ssp, import_ssp
-from cosim.system import Event, SystemConfigError
+from cosim.core.master import run
+from cosim.core.results import CsvWriter, read_csv
+from cosim.rig.runner import system_for
+from cosim.rig.scenario import load
+from cosim.interop.ssp import export_ssp, import_ssp
+from cosim.core.system import Event, SystemConfigError
 
 
 @pytest.fixture(scope="module")
@@ -61,7 +61,7 @@ def test_import_runs_the_same_system(exported, tmp_path):
 
 def _tool_run(tool, ssp, stop, signals, out):
     """Run ``python -m cosim.<tool>`` on an SSP (in its own process) and read its full-precision CSV."""
-    p = subprocess.run([sys.executable, "-m", f"cosim.{tool}", str(ssp), "0.01", str(stop), str(out), *signals],
+    p = subprocess.run([sys.executable, "-m", f"cosim.interop.{tool}", str(ssp), "0.01", str(stop), str(out), *signals],
                        capture_output=True, text=True, timeout=600)
     assert out.exists() and p.returncode == 0, p.stdout[-1500:] + p.stderr[-1500:]
     return read_csv(out)
@@ -122,7 +122,7 @@ def test_ecos_cli_cpp_host_runs_our_ssp(fmudir, exported, tmp_path, proxy):
     import os
     import stat
     from pathlib import Path
-    from cosim.hostenv import host_env
+    from cosim.interop.hostenv import host_env
     _, direct, _ = exported
     sc = load("bit_torque_15s")
     s = system_for(sc, algorithm="jacobi", build_dir=fmudir)
@@ -159,7 +159,7 @@ def test_multi_rate_phase_libcosim_same_ecos_one_macro_step_early(fmudir, tmp_pa
     res = {}
     for tool, sep in (("libcosim_run", "."), ("ecos_run", "::")):
         out = tmp_path / f"{tool}.csv"
-        p = subprocess.run([sys.executable, "-m", f"cosim.{tool}", str(ssp), "0.01", "16", str(out), f"rig{sep}w_bit",
+        p = subprocess.run([sys.executable, "-m", f"cosim.interop.{tool}", str(ssp), "0.01", "16", str(out), f"rig{sep}w_bit",
                             f"bit{sep}tau"], capture_output=True, text=True, timeout=600)
         assert out.exists(), p.stderr[-1500:]
         res[tool] = read_csv(out)

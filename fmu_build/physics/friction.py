@@ -12,7 +12,14 @@ from __future__ import annotations
 
 import math
 
-__all__ = ["FRICTION_LAWS", "SampaioWeber", "Karnopp", "make_friction"]
+__all__ = ["FRICTION_LAWS", "SampaioWeber", "Karnopp", "make_friction", "is_stuck", "STUCK_FACTOR"]
+
+STUCK_FACTOR = 10.0   # the bit counts as stuck while |w_bit| < STUCK_FACTOR * w_th (above Eq. 8's creep speed)
+
+
+def is_stuck(w_bit, w_th):
+    """True while the bit sticks: |w_bit| [rad/s] below STUCK_FACTOR times the threshold speed w_th of Eq. 8."""
+    return abs(w_bit) < STUCK_FACTOR * w_th
 
 
 class SampaioWeber:

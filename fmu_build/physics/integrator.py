@@ -26,8 +26,8 @@ import numpy as np
 from scipy.linalg import expm
 
 from .chain import chain_matrices
-from .friction import make_friction
-from .params import RigParams
+from .friction import is_stuck, make_friction
+from .params import FRICTION_PARAMETERS, RigParams
 
 __all__ = ["LinearRig", "Stepper", "U_V_TD", "U_V_BM", "U_TAU_EXT", "U_W_REF", "U_TAU_TD"]
 
@@ -164,7 +164,7 @@ class Stepper:
     def retune(self, **friction_params):
         """Change friction parameters (mu_brk, mu_c, f_visc, r_eff, c_v, w_th) between steps; the linear part
         is unchanged, so the cached discretisations stay valid."""
-        bad = sorted(set(friction_params) - {"mu_brk", "mu_c", "f_visc", "r_eff", "c_v", "w_th"})
+        bad = sorted(set(friction_params) - set(FRICTION_PARAMETERS))
         if bad:
             raise ValueError(f"only friction parameters can be retuned during a run, not {bad}")
         self.p = self.p.with_(**friction_params)
@@ -273,5 +273,5 @@ class Stepper:
             "tau_bm": (p.k_t * i_bm if p.bm_model == "dc" else 0.0) + self.u[U_TAU_EXT],
             "tau_fric": self.tau_r,
             "v_td": s.v_td(x, self.u),
-            "stuck": float(abs(x[s.iw_bit]) < 10 * p.w_th),
+            "stuck": float(is_stuck(x[s.iw_bit], p.w_th)),
         }

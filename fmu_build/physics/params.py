@@ -14,7 +14,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields, replace, asdict
 
-__all__ = ["RigParams", "PARAMETER_SETS", "get_params", "parameter_table", "ParameterError"]
+__all__ = ["RigParams", "PARAMETER_SETS", "get_params", "parameter_table", "ParameterError", "STRING_PARAMETERS",
+           "MOTOR_PARAMETERS", "FRICTION_PARAMETERS", "unit_of"]
+
+# RigParams names by role, written once: what the plant FMUs expose, what the layouts pass to them, and which
+# ones the stepper may retune during a run (the friction ones)
+STRING_PARAMETERS = ("J_bit", "J_td", "L_string", "d_string", "rho_string", "k_string", "b_element", "b_td")
+MOTOR_PARAMETERS = ("L_arm", "R_arm", "k_t", "k_e")
+FRICTION_PARAMETERS = ("mu_brk", "mu_c", "f_visc", "r_eff", "c_v", "w_th")
 
 
 class ParameterError(ValueError):
@@ -242,3 +249,8 @@ def parameter_table(p: RigParams | None = None) -> str:
         rows.append(f"| `{f.name}` | {getattr(p, f.name)!r} | {f.metadata['unit']} | {f.metadata['source']} "
                     f"| {f.metadata['reason']} |")
     return "\n".join(rows)
+
+
+def unit_of(name: str) -> str:
+    """The SI unit of a RigParams field (its metadata), e.g. ``unit_of("J_bit") == "kg.m2"``."""
+    return RigParams.__dataclass_fields__[name].metadata["unit"]

@@ -12,36 +12,36 @@ Sign: positive torque accelerates the bit (the paper's "-0.29 N m" is +0.29 N m 
 """
 from fmu_build.physics.controllers import TimedBitTorque, TriggeredBitTorque
 from fmu_build.physics.params import PARAMETER_SETS
-from fmu_build.slaves.base import SlaveBase, V
+from fmu_build.slaves.base import SlaveBase, Var
 
-P = PARAMETER_SETS["paper"]
+PAPER = PARAMETER_SETS["paper"]
 _DEP = ("w_bit", "w_td")
 
 
 class BitTorqueController(SlaveBase):
     DESCRIPTION = "Torque on the bit J1 (Sampaio & Weber's method): timed window or triggered at the speed crossing"
     VARIABLES = (
-        V("w_bit", "input", 0.0, "rad/s", "measured bit speed"),
-        V("w_td", "input", 0.0, "rad/s", "measured top-drive speed"),
-        V("tau", "output", 0.0, "N.m", "J1 torque command, positive accelerates the bit", depends=_DEP,
+        Var("w_bit", "input", 0.0, "rad/s", "measured bit speed"),
+        Var("w_td", "input", 0.0, "rad/s", "measured top-drive speed"),
+        Var("tau", "output", 0.0, "N.m", "J1 torque command, positive accelerates the bit", depends=_DEP,
           extra={"getter": "out_tau"}),
-        V("v", "output", 0.0, "V", "J1 DC motor voltage for the command", depends=_DEP, extra={"getter": "out_v"}),
-        V("active", "output", False, "", "true while the torque is on", depends=_DEP, extra={"getter": "out_active"}),
-        V("mode", "parameter", "timed", "", "'timed' (window t_on..t_off) or 'triggered' (speed crossing)",
+        Var("v", "output", 0.0, "V", "J1 DC motor voltage for the command", depends=_DEP, extra={"getter": "out_v"}),
+        Var("active", "output", False, "", "true while the torque is on", depends=_DEP, extra={"getter": "out_active"}),
+        Var("mode", "parameter", "timed", "", "'timed' (window t_on..t_off) or 'triggered' (speed crossing)",
           rule=("in", ("timed", "triggered"))),
-        V("level", "parameter", float(P.tau_bm_level), "N.m", "torque magnitude; sign as in the docs",
+        Var("level", "parameter", float(PAPER.tau_bm_level), "N.m", "torque magnitude; sign as in the docs",
           variability="tunable"),
-        V("t_on", "parameter", 15.0, "s", "timed: switch-on time", variability="tunable", rule=("ge", 0)),
-        V("t_off", "parameter", 30.0, "s", "timed: switch-off time", variability="tunable", rule=("ge", 0)),
-        V("t_arm", "parameter", 12.0, "s", "triggered: time from which a crossing switches on", rule=("ge", 0)),
-        V("hold", "parameter", 18.0, "s", "triggered: how long the torque stays on", rule=("gt", 0)),
-        V("direction", "parameter", "falling", "", "triggered: 'falling' or 'rising' crossing of w_bit through w_td",
+        Var("t_on", "parameter", 15.0, "s", "timed: switch-on time", variability="tunable", rule=("ge", 0)),
+        Var("t_off", "parameter", 30.0, "s", "timed: switch-off time", variability="tunable", rule=("ge", 0)),
+        Var("t_arm", "parameter", 12.0, "s", "triggered: time from which a crossing switches on", rule=("ge", 0)),
+        Var("hold", "parameter", 18.0, "s", "triggered: how long the torque stays on", rule=("gt", 0)),
+        Var("direction", "parameter", "falling", "", "triggered: 'falling' or 'rising' crossing of w_bit through w_td",
           rule=("in", ("falling", "rising"))),
-        V("threshold", "parameter", 0.0, "rad/s", "triggered: crossing offset", rule=("ge", 0)),
-        V("R_arm", "parameter", float(P.R_arm), "Ohm", "J1 motor armature resistance (for v)", rule=("gt", 0)),
-        V("k_t", "parameter", float(P.k_t), "N.m/A", "J1 motor torque constant (for v)", rule=("gt", 0)),
-        V("k_e", "parameter", float(P.k_e), "V.s/rad", "J1 motor back-EMF constant (for v)", rule=("gt", 0)),
-        V("w_ref", "parameter", float(P.w_ref), "rad/s", "set-point speed the voltage is computed for"),
+        Var("threshold", "parameter", 0.0, "rad/s", "triggered: crossing offset", rule=("ge", 0)),
+        Var("R_arm", "parameter", float(PAPER.R_arm), "Ohm", "J1 motor armature resistance (for v)", rule=("gt", 0)),
+        Var("k_t", "parameter", float(PAPER.k_t), "N.m/A", "J1 motor torque constant (for v)", rule=("gt", 0)),
+        Var("k_e", "parameter", float(PAPER.k_e), "V.s/rad", "J1 motor back-EMF constant (for v)", rule=("gt", 0)),
+        Var("w_ref", "parameter", float(PAPER.w_ref), "rad/s", "set-point speed the voltage is computed for"),
     )
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):

@@ -9,23 +9,23 @@ held. Used twice in the component system: top drive and J1 motor.
 """
 from fmu_build.physics import dc_motor
 from fmu_build.physics.params import PARAMETER_SETS
-from fmu_build.slaves.base import SlaveBase, V
+from fmu_build.slaves.base import SlaveBase, Var
 
-P = PARAMETER_SETS["paper"]
+PAPER = PARAMETER_SETS["paper"]
 
 
 class DCMotor(SlaveBase):
     DESCRIPTION = "Permanent-magnet DC motor (electrical part and air-gap torque), Eq. 1-2 of Sampaio & Weber"
     VARIABLES = (
-        V("v", "input", 0.0, "V", "armature voltage"),
-        V("w", "input", 0.0, "rad/s", "rotor speed (of the driven shaft)"),
-        V("tau", "output", 0.0, "N.m", "air-gap torque k_t i on the driven shaft"),
-        V("i", "output", 0.0, "A", "armature current"),
-        V("L_arm", "parameter", float(P.L_arm), "H", "armature inductance", rule=("gt", 0)),
-        V("R_arm", "parameter", float(P.R_arm), "Ohm", "armature resistance", rule=("gt", 0)),
-        V("k_t", "parameter", float(P.k_t), "N.m/A", "torque constant", rule=("gt", 0)),
-        V("k_e", "parameter", float(P.k_e), "V.s/rad", "back-EMF constant", rule=("gt", 0)),
-        V("i_start", "parameter", 0.0, "A", "armature current at the start"),
+        Var("v", "input", 0.0, "V", "armature voltage"),
+        Var("w", "input", 0.0, "rad/s", "rotor speed (of the driven shaft)"),
+        Var("tau", "output", 0.0, "N.m", "air-gap torque k_t i on the driven shaft"),
+        Var("i", "output", 0.0, "A", "armature current"),
+        Var("L_arm", "parameter", float(PAPER.L_arm), "H", "armature inductance", rule=("gt", 0)),
+        Var("R_arm", "parameter", float(PAPER.R_arm), "Ohm", "armature resistance", rule=("gt", 0)),
+        Var("k_t", "parameter", float(PAPER.k_t), "N.m/A", "torque constant", rule=("gt", 0)),
+        Var("k_e", "parameter", float(PAPER.k_e), "V.s/rad", "back-EMF constant", rule=("gt", 0)),
+        Var("i_start", "parameter", 0.0, "A", "armature current at the start"),
     )
 
     def setup(self):

@@ -8,20 +8,21 @@ The friction stays here, with J1: its slope below w_th (~4e4 N m s/rad) would ma
 unstable at any practical communication step.
 """
 from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD
-from fmu_build.slaves.base import V
-from fmu_build.slaves.plant import FRICTION, P, STRUCT, PlantSlave, kinematic_outputs, plant_parameters
+from fmu_build.slaves.base import Var
+from fmu_build.physics.params import FRICTION_PARAMETERS, STRING_PARAMETERS
+from fmu_build.slaves.plant import PAPER, PlantSlave, kinematic_outputs, plant_parameters
 
 
 class DrillString(PlantSlave):
     DESCRIPTION = ("Torsional drill string of the Sampaio & Weber rig: n-DOF lumped chain from the top-drive "
                    "rotor to the bit J1, with bit-rock friction at J1; torques in, kinematics out")
-    PARAMS = STRUCT + FRICTION
+    PARAMS = STRING_PARAMETERS + FRICTION_PARAMETERS
     VARIABLES = (
-        V("tau_td", "input", 0.0, "N.m", "torque on the top DOF (top-drive motor air-gap torque)"),
-        V("tau_bm", "input", 0.0, "N.m", "torque on J1 from the J1 motor, positive accelerates the bit"),
-        V("N_f", "input", float(P.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
+        Var("tau_td", "input", 0.0, "N.m", "torque on the top DOF (top-drive motor air-gap torque)"),
+        Var("tau_bm", "input", 0.0, "N.m", "torque on J1 from the J1 motor, positive accelerates the bit"),
+        Var("N_f", "input", float(PAPER.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
         *kinematic_outputs(),
-        *plant_parameters(STRUCT + FRICTION),
+        *plant_parameters(STRING_PARAMETERS + FRICTION_PARAMETERS),
     )
 
     def rig_params(self):

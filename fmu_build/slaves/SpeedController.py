@@ -8,22 +8,22 @@ Inputs: u_s [rad/s] set-point, u_m [rad/s] measured speed. Output y [V]: direct 
 """
 from fmu_build.physics.controllers import PI
 from fmu_build.physics.params import PARAMETER_SETS
-from fmu_build.slaves.base import SlaveBase, V
+from fmu_build.slaves.base import SlaveBase, Var
 
-P = PARAMETER_SETS["paper"]
+PAPER = PARAMETER_SETS["paper"]
 
 
 class SpeedController(SlaveBase):
     DESCRIPTION = "PI speed controller with voltage limits and clamping anti-windup (top drive of the rig)"
     VARIABLES = (
-        V("u_s", "input", float(P.w_ref), "rad/s", "speed set-point"),
-        V("u_m", "input", 0.0, "rad/s", "measured speed"),
-        V("y", "output", 0.0, "V", "armature voltage command", depends=("u_s", "u_m"), extra={"getter": "output"}),
-        V("kp", "parameter", float(P.kp), "V.s/rad", "proportional gain", variability="tunable", rule=("ge", 0)),
-        V("ki", "parameter", float(P.ki), "V/rad", "integral gain", variability="tunable", rule=("ge", 0)),
-        V("y_max", "parameter", float(P.v_max), "V", "upper output limit"),
-        V("y_min", "parameter", -float(P.v_max), "V", "lower output limit"),
-        V("x_start", "parameter", 0.0, "V", "integral part at the start"),
+        Var("u_s", "input", float(PAPER.w_ref), "rad/s", "speed set-point"),
+        Var("u_m", "input", 0.0, "rad/s", "measured speed"),
+        Var("y", "output", 0.0, "V", "armature voltage command", depends=("u_s", "u_m"), extra={"getter": "output"}),
+        Var("kp", "parameter", float(PAPER.kp), "V.s/rad", "proportional gain", variability="tunable", rule=("ge", 0)),
+        Var("ki", "parameter", float(PAPER.ki), "V/rad", "integral gain", variability="tunable", rule=("ge", 0)),
+        Var("y_max", "parameter", float(PAPER.v_max), "V", "upper output limit"),
+        Var("y_min", "parameter", -float(PAPER.v_max), "V", "lower output limit"),
+        Var("x_start", "parameter", 0.0, "V", "integral part at the start"),
     )
 
     def setup(self):

@@ -1,7 +1,7 @@
 """What every slave of this project shares: declared variables with units, the model structure pythonfmu 0.7
 leaves out, honest state capture, and errors reported through FMI instead of crashing the host.
 
-A slave lists its variables in ``VARIABLES`` (see :class:`V`); this base registers them, writes
+A slave lists its variables in ``VARIABLES`` (see :class:`Var`); this base registers them, writes
 ``UnitDefinitions``, a ``unit`` on every Real, ``ModelStructure/Outputs`` with the real ``dependencies`` and a
 complete ``InitialUnknowns`` (pythonfmu 0.7 writes neither), and the model options (state capture,
 serialization, no external tool).
@@ -40,7 +40,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-__all__ = ["V", "SlaveBase", "MODEL_OPTIONS", "UNITS"]
+__all__ = ["Var", "SlaveBase", "MODEL_OPTIONS", "UNITS"]
 
 # FMI model options our FMUs declare (passed to pythonfmu's builder)
 MODEL_OPTIONS = dict(needsExecutionTool=False, canHandleVariableCommunicationStepSize=True,
@@ -65,7 +65,7 @@ _TYPES = {float: Real, int: Integer, bool: Boolean, str: String}
 
 
 @dataclass
-class V:
+class Var:
     """One FMU variable. ``depends``: for an output, the inputs it depends on directly (feedthrough)."""
     name: str
     causality: str          # input | output | parameter
@@ -103,7 +103,7 @@ class SlaveBase(Fmi2Slave):
         self._init_failure = None
 
     # ----- variables -----
-    def _register(self, v: V):
+    def _register(self, v: Var):
         typ = _TYPES[type(v.start)]
         setattr(self, v.name, v.start)
         caus = _CAUS[v.causality]
@@ -128,17 +128,17 @@ class SlaveBase(Fmi2Slave):
         self._spec[v.name] = v
 
     @staticmethod
-    def _unit(v: V):
+    def _unit(v: Var):
         return f" {v.unit}" if v.unit and v.unit != "1" else ""
 
     @staticmethod
-    def _describe(v: V):
+    def _describe(v: Var):
         u = f" [{v.unit}]" if v.unit else ""
         return f"{v.description}{u}"
 
     def check_values(self, names=None):
         """Problems of the current values of the named (default: all parameters and inputs) variables."""
-        P = []
+        problems = []
         for name, v in self._spec.items():
             if names is not None and name not in names:
                 continue
@@ -146,20 +146,20 @@ class SlaveBase(Fmi2Slave):
                 continue
             x = getattr(self, name)
             if isinstance(x, float) and not math.isfinite(x):
-                P.append(f"{name} must be finite, got {x!r}")
+                problems.append(f"{name} must be finite, got {x!r}")
                 continue
             if not v.rule:
                 continue
             kind, lim = v.rule
             if kind == "gt" and not x > lim:
-                P.append(f"{name} must be > {lim}{self._unit(v)}, got {x!r}")
+                problems.append(f"{name} must be > {lim}{self._unit(v)}, got {x!r}")
             elif kind == "ge" and not x >= lim:
-                P.append(f"{name} must be >= {lim}{self._unit(v)}, got {x!r}")
+                problems.append(f"{name} must be >= {lim}{self._unit(v)}, got {x!r}")
             elif kind == "int_ge" and not x >= lim:
-                P.append(f"{name} must be an integer >= {lim}, got {x!r}")
+                problems.append(f"{name} must be an integer >= {lim}, got {x!r}")
             elif kind == "in" and x not in lim:
-                P.append(f"{name} must be one of {list(lim)}, got {x!r}")
-        return P
+                problems.append(f"{name} must be one of {list(lim)}, got {x!r}")
+        return problems
 
     def fail(self, msg):
         """Fail the current FMI call: the adapter turns this log line (category logStatusError) into fmi2Error."""

@@ -3,22 +3,15 @@ the glue between the FMI life cycle and the physics stepper (setup, retuning of 
 run, full state capture)."""
 from __future__ import annotations
 
+from fmu_build.physics.friction import FRICTION_LAWS, is_stuck
 from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD, Stepper
-from fmu_build.physics.params import PARAMETER_SETS, ParameterError
-from fmu_build.slaves.base import SlaveBase, V
+from fmu_build.physics.params import (FRICTION_PARAMETERS, PARAMETER_SETS, ParameterError, STRING_PARAMETERS,
+                                      unit_of)
+from fmu_build.slaves.base import SlaveBase, Var
 
-__all__ = ["P", "STRUCT", "FRICTION", "MOTOR", "plant_parameters", "PlantSlave"]
+__all__ = ["PAPER", "plant_parameters", "PlantSlave"]
 
-P = PARAMETER_SETS["paper"]
-
-# RigParams names exposed as FMU parameters; friction ones are tunable during a run
-STRUCT = ("J_bit", "J_td", "L_string", "d_string", "rho_string", "k_string", "b_element", "b_td")
-MOTOR = ("L_arm", "R_arm", "k_t", "k_e")
-FRICTION = ("mu_brk", "mu_c", "f_visc", "r_eff", "c_v", "w_th")
-_UNIT = {"J_bit": "kg.m2", "J_td": "kg.m2", "L_string": "m", "d_string": "m", "rho_string": "kg/m3",
-         "k_string": "N.m/rad", "b_element": "N.m.s/rad", "b_td": "N.m.s/rad", "L_arm": "H", "R_arm": "Ohm",
-         "k_t": "N.m/A", "k_e": "V.s/rad", "mu_brk": "1", "mu_c": "1", "f_visc": "N.m.s/rad", "r_eff": "m",
-         "c_v": "s/rad", "w_th": "rad/s"}
+PAPER = PARAMETER_SETS["paper"]
 _DESC = {
     "J_bit": "inertia J1 of the bit (with the J1 motor rotor)", "J_td": "top-drive motor rotor inertia Jm",
     "L_string": "string length", "d_string": "string diameter", "rho_string": "string density",
@@ -35,14 +28,14 @@ _NONNEG = ("b_element", "b_td", "mu_brk", "mu_c", "f_visc", "c_v")
 
 def plant_parameters(names):
     """FMU parameter variables for the given RigParams names, plus n, friction law and h_max."""
-    out = [V("n", "parameter", P.n, "1", "number of DOF of the chain (J1, string elements, Jm)", rule=("int_ge", 2))]
+    out = [Var("n", "parameter", PAPER.n, "1", "number of DOF of the chain (J1, string elements, Jm)", rule=("int_ge", 2))]
     for name in names:
-        out.append(V(name, "parameter", float(getattr(P, name)), _UNIT[name], _DESC[name],
-                     variability="tunable" if name in FRICTION else "fixed",
+        out.append(Var(name, "parameter", float(getattr(PAPER, name)), unit_of(name), _DESC[name],
+                       variability="tunable" if name in FRICTION_PARAMETERS else "fixed",
                      rule=("ge", 0) if name in _NONNEG else ("gt", 0)))
-    out.append(V("friction", "parameter", "sampaio_weber", "", "bit-rock friction law: 'sampaio_weber' "
-                 "(Eq. 7-8) or 'karnopp'", rule=("in", ("sampaio_weber", "karnopp"))))
-    out.append(V("h_max", "parameter", 2e-3, "s", "largest internal step of the integrator (2 ms meets every "
+    out.append(Var("friction", "parameter", "sampaio_weber", "", "bit-rock friction law: one of "
+                   f"{sorted(FRICTION_LAWS)} (sampaio_weber: Eq. 7-8)", rule=("in", tuple(FRICTION_LAWS))))
+    out.append(Var("h_max", "parameter", 2e-3, "s", "largest internal step of the integrator (2 ms meets every "
                  "reference tolerance; communication steps below it are integrated in one internal step)",
                  rule=("gt", 0)))
     return out
@@ -50,7 +43,7 @@ def plant_parameters(names):
 
 def state_output(name, unit, description):
     """An output read from the stepper's state when the host asks for it (nothing is copied per step)."""
-    return V(name, "output", False if name == "stuck" else 0.0, unit, description,
+    return Var(name, "output", False if name == "stuck" else 0.0, unit, description,
              extra={"getter": "state_output", "arg": name})
 
 
@@ -88,7 +81,7 @@ class PlantSlave(SlaveBase):
             "w_bit": lambda: float(st.x[iw]),
             "w_td": lambda: float(st.x[itd]),
             "tau_fric": lambda: float(st.tau_r),
-            "stuck": lambda: bool(abs(st.x[iw]) < 10 * st.p.w_th),
+            "stuck": lambda: bool(is_stuck(st.x[iw], st.p.w_th)),
             "phi_bit": lambda: float(st.x[0]),
             "phi_td": lambda: float(st.x[n - 1]),
             "twist": lambda: float(st.x[n - 1] - st.x[0]),
@@ -106,7 +99,7 @@ class PlantSlave(SlaveBase):
     def rig_params(self, **extra):
         vals = {k: getattr(self, k) for k in self.PARAMS}
         try:
-            return P.with_(n=int(self.n), N_f=self.N_f, **vals, **extra)
+            return PAPER.with_(n=int(self.n), N_f=self.N_f, **vals, **extra)
         except ParameterError as e:
             raise ValueError(str(e)) from None
 
@@ -125,11 +118,11 @@ class PlantSlave(SlaveBase):
                 f"{st.law.name}" + (", speed loop inside" if st.sys.with_pi else ""))
 
     def _friction_values(self):
-        return tuple(getattr(self, k) for k in FRICTION)
+        return tuple(getattr(self, k) for k in FRICTION_PARAMETERS)
 
     def needs_setup(self):
         p, q = self.rig_params(), self.stepper.p
-        fixed = [f for f in p.__dataclass_fields__ if f not in FRICTION + ("N_f",)]
+        fixed = [f for f in p.__dataclass_fields__ if f not in FRICTION_PARAMETERS + ("N_f",)]
         return any(getattr(p, k) != getattr(q, k) for k in fixed) or self.friction != self.stepper.law.name \
             or self.h_max != self.stepper.h_max or self.stepper_options() != self._options_of(self.stepper)
 
@@ -141,7 +134,7 @@ class PlantSlave(SlaveBase):
         if self.tunable_changed:
             tuned = self._friction_values()
             if tuned != self._tuned:
-                st.retune(**dict(zip(FRICTION, tuned)))
+                st.retune(**dict(zip(FRICTION_PARAMETERS, tuned)))
                 self._tuned = tuned
         self.apply_inputs(st)
         st.N_f = self.N_f
@@ -155,6 +148,6 @@ class PlantSlave(SlaveBase):
     def set_internal_state(self, s):
         self.stepper.set_state((s["x"], s["u"], s["N_f"], s["tau_r"]))
         tuned = tuple(s["tuned"])
-        if any(getattr(self.stepper.p, k) != v for k, v in zip(FRICTION, tuned)):
-            self.stepper.retune(**dict(zip(FRICTION, tuned)))
+        if any(getattr(self.stepper.p, k) != v for k, v in zip(FRICTION_PARAMETERS, tuned)):
+            self.stepper.retune(**dict(zip(FRICTION_PARAMETERS, tuned)))
         self._tuned = tuned

@@ -1,5 +1,13 @@
-"""Result files: CSV in the FMI cross-check layout (``"time"`` first, quoted exact names, 17 significant
-digits), readable by ``fmpy.util.read_csv``; and a JSON summary of stick-slip metrics per window.
+"""What a run's recorded points go to: writers with ``open(names)``, ``row(values)``, ``close()``.
+
+- :class:`CsvWriter`: CSV in the FMI cross-check layout (``"time"`` first, quoted exact names, every float
+  written exactly by ``repr``), readable by ``fmpy.util.read_csv``; the one CSV writer of the project
+  (:func:`write_csv` writes whole arrays through it).
+- :class:`MatWriter`: MAT v4 in the Modelica result layout, streamed.
+- :class:`MemoryWriter`: every row in memory; ``array()`` gives a numpy structured array like
+  ``fmpy.simulate_fmu``.
+- :class:`DecimatedBuffer`: at most ``max_points`` rows, evenly thinned as the run grows (memory stays flat in
+  the length of a run): what plots are drawn from.
 """
 from __future__ import annotations
 
@@ -9,19 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_csv", "read_csv", "write_summary", "CsvWriter", "MatWriter", "MemoryWriter"]
+__all__ = ["write_csv", "read_csv", "write_summary", "CsvWriter", "MatWriter", "MemoryWriter", "DecimatedBuffer",
+           "columns_of"]
 
 
-def write_csv(path, data: dict, columns=None, header_comment=None):
+def write_csv(path, data: dict, columns=None):
     """Write ``data`` (name -> 1-D array, ``"time"`` among them) as CSV; ``columns`` picks and orders them."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     cols = ["time"] + [c for c in (columns or data) if c != "time" and not c.startswith("_")]
-    arr = np.column_stack([np.asarray(data[c], dtype=float) for c in cols])
-    with open(path, "w", newline="\n") as f:
-        f.write(",".join(f'"{c}"' for c in cols) + "\n")
-        np.savetxt(f, arr, fmt="%.17g", delimiter=",")
-    return path
+    w = CsvWriter(path)
+    w.open(cols)
+    for row in zip(*[np.asarray(data[c], dtype=float).tolist() for c in cols]):
+        w.row(row)
+    w.close()
+    return Path(path)
 
 
 def read_csv(path) -> dict:
@@ -59,7 +67,7 @@ def write_summary(path, summary: dict):
 
 
 class MemoryWriter:
-    """Keeps the recorded rows in memory (for tests and small runs from Python); ``col(name)`` -> array."""
+    """Keeps every recorded row in memory; ``col(name)`` -> array, ``array()`` -> structured array."""
 
     def open(self, names):
         self.names, self.rows = list(names), []
@@ -72,7 +80,50 @@ class MemoryWriter:
 
     def col(self, name):
         j = self.names.index(name)
-        return np.array([r[j] for r in self.rows])
+        return np.array([r[j] for r in self.rows], dtype=float)
+
+    def array(self):
+        """The rows as a numpy structured array with one float field per name (as ``fmpy.simulate_fmu``)."""
+        return np.array(self.rows, dtype=[(n, float) for n in self.names])
+
+    def data(self):
+        """{name: array}, the form the plots and comparisons take."""
+        return columns_of(self.names, self.rows)
+
+
+def columns_of(names, rows):
+    arr = np.array(rows, dtype=float).reshape(len(rows), len(names))
+    return {n: arr[:, j] for j, n in enumerate(names)}
+
+
+class DecimatedBuffer:
+    """At most ``max_points`` rows: every row until it is full, then every 2nd, 4th, ... (whenever it fills up,
+    every other row kept is dropped and the stride doubles), so a one-hour run takes as little memory as a
+    short one. The first row is always kept; the last row seen is kept beside them (``data()`` ends with it)."""
+
+    def __init__(self, max_points=20000):
+        self.max_points = max(4, int(max_points))
+
+    def open(self, names):
+        self.names, self.rows, self.stride, self.seen, self.last = list(names), [], 1, 0, None
+
+    def row(self, values):
+        if self.seen % self.stride == 0:
+            self.rows.append(tuple(values))
+            if len(self.rows) >= self.max_points:
+                self.rows = self.rows[::2]
+                self.stride *= 2
+            self.last = None
+        else:
+            self.last = tuple(values)
+        self.seen += 1
+
+    def close(self):
+        pass
+
+    def data(self):
+        rows = self.rows + ([self.last] if self.last is not None else [])
+        return columns_of(self.names, rows)
 
 
 class CsvWriter:

@@ -1,6 +1,6 @@
 """Run an SSP in ecos (ecospy, in-process), reading signals at full precision after every step.
 
-    python -m cosim.ecos_run <file.ssp> <step> <stop> <out.csv> <instance::var> ...
+    python -m cosim.interop.ecos_run <file.ssp> <step> <stop> <out.csv> <instance::var> ...
 
 Separate process on purpose: ecos' library needs libtbb loaded first (from the ``tbb`` package), which is done
 here before ecospy is imported.
@@ -38,4 +38,4 @@ if __name__ == "__main__":
     main(sys.argv[1:])
     import os
     sys.stdout.flush()
-    os._exit(0)      # skip pythonfmu's interpreter-teardown crash (cosim/fmi.py)
+    os._exit(0)      # skip pythonfmu's interpreter-teardown crash (cosim/core/fmi.py)

@@ -1,6 +1,6 @@
 """Coupling study: how the way the rig is cut into FMUs and the communication step change the result.
 
-Layouts (cosim.system): ``rig`` (DrillingRig with its speed loop inside + BitTorqueController), ``rig_pi``
+Layouts (cosim.rig.layouts): ``rig`` (DrillingRig with its speed loop inside + BitTorqueController), ``rig_pi``
 (DrillingRig + external SpeedController + BitTorqueController), ``components`` (DrillString + 2 DCMotor +
 SpeedController + BitTorqueController); Jacobi and Gauss-Seidel; steps 1e-4 .. 1e-2 s. Each run of the
 baseline scenario (20 s: onset and six stick-slip cycles) is compared with the reference trace:
@@ -15,39 +15,40 @@ from pathlib import Path
 
 import numpy as np
 
-from fmu_build.build import DEFAULT_DIR
 from fmu_build.physics import metrics
 
-from .master import run
-from .reference_traces import REFERENCE_DIR
-from .results import CsvWriter, read_csv
-from .runner import ensure_fmus, system_for
-from .scenario import load
+from ..core.master import run
+from ..core.results import MemoryWriter, read_csv
+from ..rig.compare import REFERENCE_DIR
+from ..rig.fmus import ensure_fmus
+from ..rig.layouts import COUPLING_LIMITS, LAYOUTS
+from ..rig.runner import system_for
+from ..rig.scenario import load
 
-__all__ = ["coupling_study", "STEPS", "LAYOUT_NAMES"]
+__all__ = ["coupling_study", "STEPS", "write_limits"]
 
 STEPS = (1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)
-LAYOUT_NAMES = ("rig", "rig_pi", "components")
 
 
-def _one(sc, layout, alg, h, build_dir, tmp, ref, t_end):
+def _one(sc, layout, alg, h, build_dir, ref, t_end):
     s = system_for(sc, layout=layout, algorithm=alg, step=h, build_dir=build_dir)
     s.stop_time = t_end
     s.output_interval = max(1, round(1e-3 / h)) * h
     s.record = [r for r in s.record if r.endswith((".w_bit", ".w_td"))]
-    csv = Path(tmp) / f"{layout}_{alg}_{h:g}.csv"
-    r = run(s, writers=[CsvWriter(csv)])
+    mem = MemoryWriter()
+    r = run(s, writers=[mem])
     row = {"layout": layout, "algorithm": alg, "step": h, "wall_s": r.wall_s, "ok": r.success}
-    d = read_csv(csv)
+    d = mem.data()
     t = d["time"]
+    w_ref = sc.params.w_ref
     wb = next(v for k, v in d.items() if k.endswith(".w_bit"))
     wt = next(v for k, v in d.items() if k.endswith(".w_td"))
-    stable = r.success and np.all(np.isfinite(wt)) and np.max(np.abs(wt[t > 1.0] - 2.0)) < 1.0   # after start-up
+    stable = r.success and np.all(np.isfinite(wt)) and np.max(np.abs(wt[t > 1.0] - w_ref)) < 1.0   # after start-up
     row["stable"] = bool(stable)
     if stable:
         rt, rwb = ref["time"], ref["w_bit"]
-        row["onset_err"] = metrics.onset_time(t, wb, 2.0) - metrics.onset_time(rt, rwb, 2.0)
-        P, Pr = metrics.period(t, wb, 2.0, 12, t_end), metrics.period(rt, rwb, 2.0, 12, t_end)
+        row["onset_err"] = metrics.onset_time(t, wb, w_ref) - metrics.onset_time(rt, rwb, w_ref)
+        P, Pr = metrics.period(t, wb, w_ref, 12, t_end), metrics.period(rt, rwb, w_ref, 12, t_end)
         row["period_err"] = (P - Pr) / Pr if math.isfinite(P) else math.nan
         m, mr = t >= 12, rt >= 12
         row["w_bit_max_err"] = float(wb[m].max() - rwb[mr][rt[mr] <= t_end].max())
@@ -55,24 +56,48 @@ def _one(sc, layout, alg, h, build_dir, tmp, ref, t_end):
     return row
 
 
-def coupling_study(out="docs", build_dir=DEFAULT_DIR, steps=STEPS, layouts=LAYOUT_NAMES,
-                   algorithms=("jacobi", "gauss-seidel"), t_end=20.0, log=print, tmp="out/coupling"):
+def coupling_study(out="docs", build_dir=None, steps=STEPS, layouts=tuple(LAYOUTS),
+                   algorithms=("jacobi", "gauss-seidel"), t_end=20.0, log=print, limits=COUPLING_LIMITS):
+    """Run every layout x algorithm x step; write ``out``/coupling.md and .png, and the largest stable step of
+    each layout and algorithm to ``limits`` (what ``drillsim run`` warns from)."""
     ensure_fmus(build_dir, log)
     sc = load("baseline")
     ref = read_csv(REFERENCE_DIR / "baseline.csv")
     rows = []
-    Path(tmp).mkdir(parents=True, exist_ok=True)
     for layout in layouts:
         for alg in algorithms:
             for h in steps:
-                row = _one(sc, layout, alg, h, build_dir, tmp, ref, t_end)
+                row = _one(sc, layout, alg, h, build_dir, ref, t_end)
                 rows.append(row)
                 log(_fmt(row))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     _write(rows, out / "coupling.md", t_end)
     _plot(rows, out / "coupling.png")
+    if limits is not None:
+        write_limits(rows, limits)
     return rows
+
+
+def write_limits(rows, path):
+    """The largest step at which each layout and algorithm was stable (with every smaller step stable too)."""
+    L = ["# Written by `drillsim coupling` (cosim/studies/coupling.py) from its runs of the baseline, 0-20 s;",
+         "# the largest communication step [s] at which each layout and algorithm stayed stable (docs/coupling.md).",
+         "[stable_step]"]
+    for layout in dict.fromkeys(r["layout"] for r in rows):
+        parts = []
+        for alg in dict.fromkeys(r["algorithm"] for r in rows):
+            ok = None
+            for r in sorted((r for r in rows if r["layout"] == layout and r["algorithm"] == alg),
+                            key=lambda r: r["step"]):
+                if not r["stable"]:
+                    break
+                ok = r["step"]
+            if ok is not None:
+                parts.append(f'"{alg}" = {ok!r}')
+        L.append(f"{layout} = {{ {', '.join(parts)} }}")
+    Path(path).write_text("\n".join(L) + "\n")
+    return Path(path)
 
 
 def _fmt(r):
@@ -116,7 +141,7 @@ def _plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     fig, ax = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
-    for layout, c in zip(LAYOUT_NAMES, ("tab:blue", "tab:orange", "tab:green")):
+    for layout, c in zip(dict.fromkeys(r["layout"] for r in rows), ("tab:blue", "tab:orange", "tab:green", "tab:red")):
         for alg, ls in (("jacobi", "--"), ("gauss-seidel", "-")):
             rr = [r for r in rows if r["layout"] == layout and r["algorithm"] == alg and r["stable"]]
             if not rr:

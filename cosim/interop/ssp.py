@@ -19,7 +19,7 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from .system import Component, Connection, Signal, System, SystemConfigError
+from ..core.system import Component, Connection, Signal, System, SystemConfigError
 
 __all__ = ["export_ssp", "import_ssp", "SUPPORTED"]
 
@@ -52,9 +52,8 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
 
     ``proxyfmu``: component sources as ``proxyfmu://localhost?file=resources/X.fmu``, which ecos runs one process
     per instance (process isolation); our importer reads them as the plain files."""
-    system.validate()
+    infos = system.validate()
     out = Path(out)
-    infos = system._infos
     root = ET.Element(_q("ssd", "SystemStructureDescription"), {"version": "1.0", "name": name})
     sysel = ET.SubElement(root, _q("ssd", "System"), {"name": name})
     elements = ET.SubElement(sysel, _q("ssd", "Elements"))
@@ -106,12 +105,11 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
                                                          "endElement": b, "endConnector": bv})
         if c.factor != 1.0 or c.offset != 0.0:
             ET.SubElement(ce, _q("ssc", "LinearTransformation"), {"factor": repr(c.factor), "offset": repr(c.offset)})
-    from fmu_build.slaves.base import UNITS
     if units:
         ue = ET.SubElement(root, _q("ssd", "Units"))
         for u in sorted(units):
             uu = ET.SubElement(ue, _q("ssc", "Unit"), {"name": u})
-            ET.SubElement(uu, _q("ssc", "BaseUnit"), {k: str(e) for k, e in UNITS.get(u, {}).items()})
+            ET.SubElement(uu, _q("ssc", "BaseUnit"), _base_unit(infos, u))
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": repr(system.start_time),
                                                         "stopTime": repr(system.stop_time)})
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -122,6 +120,25 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
         for inst in {i.fmu.name: i for i in system.instances.values()}.values():
             z.write(inst.fmu, f"resources/{inst.fmu.name}")
     return out
+
+
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
+def _base_unit(infos, name):
+    """The SI exponents (and factor, offset when not 1, 0) of a unit, from the first FMU's UnitDefinitions that
+    defines it ({} when none does)."""
+    for info in infos.values():
+        for u in info.md.unitDefinitions or []:
+            if u.name == name and u.baseUnit is not None:
+                b = u.baseUnit
+                out = {k: str(getattr(b, k)) for k in _BASE if getattr(b, k)}
+                if b.factor != 1.0:
+                    out["factor"] = repr(b.factor)
+                if b.offset != 0.0:
+                    out["offset"] = repr(b.offset)
+                return out
+    return {}
 
 
 def _value(el):

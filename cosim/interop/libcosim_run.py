@@ -1,6 +1,6 @@
 """Run an SSP in libcosim (libcosimpy, in-process), reading signals at full precision after every step.
 
-    python -m cosim.libcosim_run <file.ssp> <step> <stop> <out.csv> <instance.var> ...
+    python -m cosim.interop.libcosim_run <file.ssp> <step> <stop> <out.csv> <instance.var> ...
 
 libcosimpy takes times in nanoseconds. A separate process keeps libcosim's and FMPy's copies of the FMU
 libraries apart.
@@ -39,4 +39,4 @@ if __name__ == "__main__":
     main(sys.argv[1:])
     import os
     sys.stdout.flush()
-    os._exit(0)      # skip pythonfmu's interpreter-teardown crash (cosim/fmi.py)
+    os._exit(0)      # skip pythonfmu's interpreter-teardown crash (cosim/core/fmi.py)

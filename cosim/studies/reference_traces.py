@@ -1,5 +1,5 @@
 """Reference traces: every scenario with a timed J1 schedule, integrated by the independent stiff reference
-solver (``fmu_build.physics.reference``, LSODA, rtol 1e-10) and written to ``tests/reference/<name>.csv``
+solver (``fmu_build.physics.reference``, LSODA, rtol 1e-10) and written to ``cosim/rig/reference/<name>.csv`` (package data)
 (``time`` first, 17 digits), with ``<name>.json`` beside it: solver, tolerance, compared signals, and the
 reference's own convergence (the same run at 10x looser rtol: max difference before onset, onset and
 period shifts).
@@ -17,17 +17,17 @@ import numpy as np
 from fmu_build.physics import metrics
 from fmu_build.physics.reference import reference_simulate
 
-from . import results as res
-from .scenario import list_scenarios, load
+from ..core import results as res
+from ..rig.compare import REFERENCE_DIR
+from ..rig.scenario import list_scenarios, load
 
-__all__ = ["REFERENCE_SCENARIOS", "SIGNALS", "OUTPUT_INTERVAL", "regenerate", "reference_for"]
+__all__ = ["reference_scenarios", "SIGNALS", "OUTPUT_INTERVAL", "regenerate", "reference_for"]
 
 SIGNALS = ("w_bit", "w_td", "tau_td", "tau_bm", "tau_fric", "i_td", "twist", "tau_cmd")
 OUTPUT_INTERVAL = 0.01  # s: keeps a 40 s trace under 1 MB; features are computed on it with interpolation
-REFERENCE_DIR = Path(__file__).resolve().parents[1] / "tests" / "reference"
 
 
-def REFERENCE_SCENARIOS():
+def reference_scenarios():
     """Shipped scenarios the reference solver can integrate (smooth friction law, timed or no J1 torque)."""
     out = []
     for n in list_scenarios():
@@ -46,7 +46,7 @@ def reference_for(name, rtol=1e-10, interval=OUTPUT_INTERVAL):
 def regenerate(directory=REFERENCE_DIR, names=None, rtol=1e-10):
     directory = Path(directory)
     paths = []
-    for name in names or REFERENCE_SCENARIOS():
+    for name in names or reference_scenarios():
         sc = load(name)
         t0 = time.perf_counter()
         sig, stats = reference_for(name, rtol)

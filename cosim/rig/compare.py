@@ -1,6 +1,6 @@
 """Compare a run with a reference trace: pointwise before stick-slip onset, by features and in a time band after.
 
-Tolerances come from one file (``tests/reference/tolerances.toml``), each with its reason. A failure names the
+Tolerances come from one file (``reference/tolerances.toml`` beside this module, package data), each with its reason. A failure names the
 signal, the time and the error; ``compare`` returns them all.
 """
 from __future__ import annotations
@@ -11,12 +11,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from fmu_build.physics import metrics
 
-__all__ = ["compare", "load_tolerances", "Failure", "TOLERANCES"]
+__all__ = ["compare", "load_tolerances", "Failure", "TOLERANCES", "REFERENCE_DIR"]
 
-TOLERANCES = Path(__file__).resolve().parents[1] / "tests" / "reference" / "tolerances.toml"
+REFERENCE_DIR = Path(__file__).with_name("reference")
+TOLERANCES = REFERENCE_DIR / "tolerances.toml"
 
 
 @dataclass
@@ -50,7 +52,7 @@ def _on_ref_time(res, ref_t, name):
     return np.interp(ref_t, _col(res, "time"), _col(res, name))
 
 
-def compare(res: dict, ref: dict, w_ref=2.0, windows=None, tol=None):
+def compare(res: dict, ref: dict, w_ref, windows=None, tol=None):
     """All failures of ``res`` against ``ref`` (dicts of arrays with "time"); empty list when it passes."""
     tol = tol or load_tolerances()
     F = []
@@ -108,8 +110,8 @@ def compare(res: dict, ref: dict, w_ref=2.0, windows=None, tol=None):
         nb = max(1, int(round(bd["width"] / dt)))
         for name in ("w_bit", "w_td", "tau_td"):
             r = _col(ref, name)
-            lo = _sliding(r, nb, np.minimum)
-            hi = _sliding(r, nb, np.maximum)
+            lo = minimum_filter1d(r, 2 * nb + 1, mode="nearest")     # sliding min/max over +-nb samples
+            hi = maximum_filter1d(r, 2 * nb + 1, mode="nearest")
             x = _on_ref_time(res, t, name)
             err = np.maximum(lo - bd[name] - x, x - hi - bd[name])
             err[pre] = -1
@@ -119,11 +121,3 @@ def compare(res: dict, ref: dict, w_ref=2.0, windows=None, tol=None):
                                  f"outside the reference band +-{bd['width']} s"))
     return F
 
-
-def _sliding(a, n, op):
-    """Sliding min/max over a window of +-n samples."""
-    out = a.copy()
-    for s in range(1, n + 1):
-        out[s:] = op(out[s:], a[:-s])
-        out[:-s] = op(out[:-s], a[s:])
-    return out

@@ -12,7 +12,7 @@ from fmu_build.physics.params import PARAMETER_SETS
 
 __all__ = ["paper_record", "write_paper_record", "PACKAGE", "SI_TYPES"]
 
-PACKAGE = Path(__file__).resolve().parents[1] / "modelica" / "DrillString"
+PACKAGE = Path("modelica") / "DrillString"     # in a source checkout, relative to its root
 
 SI_TYPES = {"kg.m2": "SI.Inertia", "m": "SI.Length", "kg/m3": "SI.Density", "Pa": "SI.ModulusOfElasticity",
             "N.m/rad": "SI.RotationalSpringConstant", "N.m.s/rad": "SI.RotationalDampingConstant",
@@ -58,6 +58,11 @@ def paper_record(name="paper") -> str:
 
 
 def write_paper_record(package=PACKAGE) -> Path:
+    """Write ``<package>/Parameters/Paper.mo`` (and its package.mo, package.order) into an existing Modelica
+    package folder (the repository's ``modelica/DrillString`` by default, from its root)."""
+    if not (Path(package) / "package.mo").exists():
+        raise ValueError(f"{package} is not a Modelica package folder (no package.mo): run drillsim modelica "
+                         "from the repository root, or give --package modelica/DrillString")
     d = Path(package) / "Parameters"
     d.mkdir(parents=True, exist_ok=True)
     (d / "package.mo").write_text('within DrillString;\npackage Parameters "Named parameter sets"\n'

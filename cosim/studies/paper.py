@@ -12,14 +12,15 @@ from dataclasses import dataclass, asdict
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import spearmanr
 
 from fmu_build.physics import metrics
 from fmu_build.physics.controllers import TimedBitTorque
 from fmu_build.physics.params import RigParams, parameter_table
 from fmu_build.physics.simulate import simulate
 
-from . import results as res
-from .scenario import Scenario, list_scenarios, load
+from ..core import results as res
+from ..rig.scenario import Scenario, list_scenarios, load
 
 __all__ = ["run_physics", "scenario_metrics", "phase_sweep", "claims", "report", "Claim"]
 
@@ -36,12 +37,9 @@ def run_physics(sc: Scenario):
 
 
 def switch_on_time(sc: Scenario, ctrl):
-    b = sc.bit_torque
-    if b["kind"] == "timed":
-        return b["windows"][0][0]
-    if b["kind"] == "triggered":
-        return ctrl.t_on
-    return None
+    """When the J1 torque first came on [s]: the first timed window, or when the trigger fired; None if never."""
+    windows = sc.bit_kind.windows(sc.bit_torque)
+    return windows[0][0] if windows else getattr(ctrl, "t_on", None)
 
 
 def transient(t, w_bit, w_td, t_on, span=SWITCH_TRANSIENT):
@@ -118,9 +116,8 @@ def phase_sweep(p: RigParams, n_phases=60, levels=(TAU_PAPER, -TAU_PAPER), t_sta
 
 
 def _spearman(x, y):
-    rx = np.argsort(np.argsort(x))
-    ry = np.argsort(np.argsort(y))
-    return float(np.corrcoef(rx, ry)[0, 1]) if len(x) > 2 else math.nan
+    """Spearman's rank correlation (ties share their mean rank); nan for fewer than three points."""
+    return float(spearmanr(x, y).statistic) if len(x) > 2 else math.nan
 
 
 @dataclass
@@ -258,7 +255,7 @@ def report(out="out", n_phases=60, with_sensitivity=True, scenarios=None, log=pr
         walls[name] = wall
         m[name] = scenario_metrics(sc, r, ctrl)
         res.write_csv(out / f"{name}.csv", r)
-        from .plotting import plot_pair
+        from ..rig.plotting import plot_pair
         plot_pair(r, out / name, title=f"{name}: {sc.title}")
         log(f"{name:28s} {wall:5.2f} s  onset {m[name]['onset']:.3f} s  " +
             "  ".join(f"{k}: sev {w['severity']:.3f}" for k, w in m[name]["windows"].items()) +

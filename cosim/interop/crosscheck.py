@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 from fmpy import platform, simulate_fmu
 
-from . import results as res
+from ..core import results as res
 
 __all__ = ["CASES", "write_crosscheck", "model_dir", "simulate_case"]
 

@@ -1,0 +1,308 @@
+"""A co-simulation system: FMU instances, connections, external signals, time events, recording, master
+settings; validated against the FMUs' model descriptions before anything runs. Any FMI 2.0 co-simulation FMU.
+
+A system comes from Python (the dataclasses below) or from a ``[system]`` table in a scenario file:
+
+    [system]
+    algorithm = "gauss-seidel"          # a key of cosim.core.master.ALGORITHMS
+    [system.instances.rig]
+    fmu = "DrillingRig"                 # a name the caller's resolver knows (drillsim: one of ours) or a path
+    step_multiple = 1                   # this instance steps every step_multiple base steps
+    parameters = { speed_loop = false }
+    [[system.connections]]
+    from = "rig.w_td"
+    to = "pi.u_m"
+    factor = 1.0                        # optional linear transform: to = factor * from + offset
+    offset = 0.0
+    [[system.signals]]                  # external inputs: a key of SIGNAL_KINDS
+    to = "pi.u_s"
+    kind = "step"
+    time = 0.0
+    before = 0.0
+    after = 2.0
+    [[system.events]]                   # set an input or a tunable parameter at a time
+    time = 15.0
+    set = "bit.level"
+    value = 0.29
+    [system.record]
+    signals = ["rig.w_bit", "rig.w_td"] # default: every output of every instance
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .fmi import load_fmu
+from .loops import LOOPS
+from .schema import Key, REQUIRED, check_table, integer_at_least, one_of
+
+__all__ = ["System", "Component", "Connection", "Signal", "Event", "SystemConfigError", "parse_system",
+           "SIGNAL_KINDS", "ALGORITHMS", "is_whole_multiple"]
+
+# the master's algorithms: the loops of cosim.core.loops ("fast" is a faster form of Gauss-Seidel, chosen by
+# the plan, not by a user)
+ALGORITHMS = tuple(k for k in LOOPS if k != "fast")
+
+
+class SystemConfigError(ValueError):
+    """A system breaks one or more rules; ``problems`` lists each one."""
+
+    def __init__(self, problems, source="system"):
+        self.problems = list(problems)
+        super().__init__(f"{source}: {len(self.problems)} problem(s):\n  - " + "\n  - ".join(self.problems))
+
+
+def is_whole_multiple(a, b):
+    """True when ``a`` is n * ``b`` for a whole n >= 1 (to 1e-9 relative): the rule for every time grid here."""
+    n = round(a / b)
+    return n >= 1 and math.isclose(n * b, a, rel_tol=1e-9, abs_tol=1e-12)
+
+
+@dataclass
+class Connection:
+    src: str          # "instance.variable"
+    dst: str
+    factor: float = 1.0
+    offset: float = 0.0
+
+
+def _step(a, t):
+    return a["after"] if t >= a["time"] - 1e-12 else a["before"]
+
+
+def _ramp(a, t):
+    t0, t1 = a["t0"], a["t1"]
+    if t <= t0:
+        return a["v0"]
+    if t >= t1:
+        return a["v1"]
+    return a["v0"] + (a["v1"] - a["v0"]) * (t - t0) / (t1 - t0)
+
+
+def _table(a, t):
+    return float(np.interp(t, a["_t"], a["_v"]))
+
+
+# signal kind -> (its arguments, value(args, t)); the table kind's file is read when the system is parsed
+SIGNAL_KINDS = {
+    "constant": (("value",), lambda a, t: a["value"]),
+    "step": (("time", "before", "after"), _step),
+    "ramp": (("t0", "t1", "v0", "v1"), _ramp),
+    "table": (("file", "column"), _table),
+}
+
+
+@dataclass
+class Signal:
+    dst: str
+    kind: str         # a key of SIGNAL_KINDS
+    args: dict = field(default_factory=dict)
+
+    def value(self, t):
+        return SIGNAL_KINDS[self.kind][1](self.args, t)
+
+
+@dataclass
+class Event:
+    time: float
+    dst: str
+    value: object
+
+
+@dataclass
+class Component:
+    """One FMU instance of a system: its name, FMU file, step multiple and parameter (or input) values."""
+    name: str
+    fmu: Path
+    step_multiple: int = 1
+    parameters: dict = field(default_factory=dict)
+
+
+@dataclass
+class System:
+    instances: dict
+    connections: list
+    signals: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    record: list | None = None
+    algorithm: str = "gauss-seidel"
+    step: float = 1e-3
+    stop_time: float = 1.0
+    output_interval: float = 1e-3
+    start_time: float = 0.0
+
+    def validate(self) -> dict:
+        """Check everything against the model descriptions; return {instance: FmuInfo} (what was read), or raise
+        SystemConfigError listing every problem."""
+        problems = self._check_times()
+        infos = {}
+        for n, inst in self.instances.items():
+            info = self._check_instance(n, inst, problems)
+            if info is not None:
+                infos[n] = info
+        self._check_references(infos, problems)
+        if problems:
+            raise SystemConfigError(problems)
+        return infos
+
+    def _check_times(self):
+        problems = []
+        if self.algorithm not in ALGORITHMS:
+            problems.append(f"algorithm must be one of {list(ALGORITHMS)}, got {self.algorithm!r}")
+        for name, v in (("step", self.step), ("stop_time", self.stop_time), ("output_interval", self.output_interval)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                problems.append(f"{name} must be a finite number > 0 s, got {v!r}")
+        if not problems:
+            if not is_whole_multiple(self.stop_time - self.start_time, self.step):
+                problems.append(f"stop_time {self.stop_time} s must be a whole multiple of the step {self.step} s")
+            if not is_whole_multiple(self.output_interval, self.step):
+                problems.append(f"output_interval {self.output_interval} s must be a whole multiple of the step "
+                                f"{self.step} s")
+        return problems
+
+    def _check_instance(self, n, inst, problems):
+        try:
+            info = load_fmu(inst.fmu)
+        except FileNotFoundError:
+            problems.append(f"instance {n}: FMU file not found: {inst.fmu}")
+            return None
+        except Exception as e:
+            problems.append(f"instance {n}: cannot read FMU {inst.fmu}: {e}")
+            return None
+        if not (isinstance(inst.step_multiple, int) and inst.step_multiple >= 1):
+            problems.append(f"instance {n}: step_multiple must be an integer >= 1, got {inst.step_multiple!r}")
+        elif not is_whole_multiple(self.stop_time - self.start_time, self.step * inst.step_multiple):
+            problems.append(f"instance {n}: its step {inst.step_multiple} x {self.step} s does not divide the run "
+                            f"length {self.stop_time - self.start_time} s")
+        settable = sorted(x.name for x in info.md.modelVariables if x.causality in ("parameter", "input"))
+        for k in inst.parameters:
+            v = info.variables.get(k)
+            if v is None:
+                problems.append(f"instance {n}: unknown variable {k!r} in parameters; valid: {settable}")
+            elif v.causality not in ("parameter", "input"):
+                problems.append(f"instance {n}: {k} has causality {v.causality!r}; only parameters and inputs "
+                                "can be set")
+        return info
+
+    def _check_references(self, infos, problems):
+        """Every "instance.variable" named by a connection, signal, event or the record list."""
+        def ref(s, want, what):
+            inst, _, var = s.partition(".")
+            if inst not in self.instances:
+                problems.append(f"{what} {s!r}: unknown instance {inst!r}; valid: {sorted(self.instances)}")
+                return None
+            if inst not in infos:
+                return None
+            v = infos[inst].variables.get(var)
+            if v is None:
+                valid = sorted(x.name for x in infos[inst].md.modelVariables if x.causality in want)
+                problems.append(f"{what} {s!r}: {inst} has no variable {var!r}; valid: {valid}")
+                return None
+            if v.causality not in want:
+                problems.append(f"{what} {s!r}: causality is {v.causality!r}, must be {' or '.join(want)}")
+                return None
+            return v
+
+        drivers = {}
+        for c in self.connections:
+            a = ref(c.src, ("output",), "connection from")
+            b = ref(c.dst, ("input",), "connection to")
+            if a is not None and b is not None and a.type != b.type:
+                problems.append(f"connection {c.src} -> {c.dst}: types differ ({a.type} -> {b.type})")
+            if a is not None and a.type != "Real" and (c.factor != 1.0 or c.offset != 0.0):
+                problems.append(f"connection {c.src} -> {c.dst}: a linear transform needs Real variables")
+            drivers.setdefault(c.dst, []).append(f"connection from {c.src}")
+        for s in self.signals:
+            ref(s.dst, ("input",), "signal to")
+            drivers.setdefault(s.dst, []).append(f"signal ({s.kind})")
+        for d, srcs in drivers.items():
+            if len(srcs) > 1:
+                problems.append(f"input {d} is driven more than once: {srcs}")
+        for e in self.events:
+            v = ref(e.dst, ("input", "parameter"), "event on")
+            if v is not None and v.causality == "parameter" and v.variability != "tunable":
+                problems.append(f"event on {e.dst!r}: parameter variability is {v.variability!r}; only tunable "
+                                "parameters can change during a run")
+            if not (self.start_time <= e.time <= self.stop_time):
+                problems.append(f"event on {e.dst!r} at {e.time} s is outside [{self.start_time}, "
+                                f"{self.stop_time}] s")
+        for r in self.record or []:
+            ref(r, ("output", "input", "parameter", "local"), "record")
+
+
+# the [system] table, declaratively
+SYSTEM_SPEC = {"algorithm": Key("string", "gauss-seidel", one_of(ALGORITHMS)),
+               "instances": Key("table", doc="[system.instances.NAME] tables"),
+               "connections": Key("list", []), "signals": Key("list", []), "events": Key("list", []),
+               "record": Key("table", {})}
+INSTANCE_SPEC = {"fmu": Key("string", doc="fmu = <name or path of an .fmu>"),
+                 "step_multiple": Key("integer", 1, integer_at_least(1)), "parameters": Key("table", {})}
+CONNECTION_SPEC = {"from": Key("string", doc="instance.output"), "to": Key("string", doc="instance.input"),
+                   "factor": Key("number", 1.0), "offset": Key("number", 0.0)}
+EVENT_SPEC = {"time": Key("number", doc="[s]"), "set": Key("string", doc="instance.variable"),
+              "value": Key("any")}
+RECORD_SPEC = {"signals": Key("list", None)}
+
+
+def _signal_spec(kind):
+    spec = {"to": Key("string", doc="instance.input"), "kind": Key("string")}
+    for a in SIGNAL_KINDS[kind][0]:
+        spec[a] = Key("string" if a in ("file", "column") else "number", REQUIRED)
+    return spec
+
+
+def parse_system(d: dict, stop_time, step, output_interval, resolve_fmu=Path, base=Path(".")) -> System:
+    """The ``[system]`` table of a scenario file -> System (structure checked here, names at validate()).
+
+    ``resolve_fmu(ref) -> Path`` turns an instance's ``fmu`` entry into a file (default: it is a path);
+    ``base`` is the folder relative file names (signal tables) start from."""
+    problems = []
+    top = check_table(SYSTEM_SPEC, d, "[system]", problems)
+    instances = {}
+    for n, spec in (top.get("instances") or {}).items():
+        v = check_table(INSTANCE_SPEC, spec, f"[system.instances.{n}]", problems)
+        if "fmu" in v:
+            instances[n] = Component(n, resolve_fmu(v["fmu"]), v.get("step_multiple", 1), dict(v.get("parameters", {})))
+    if "instances" in top and not instances and not problems:
+        problems.append("[system] needs at least one instance")
+    connections = []
+    for j, c in enumerate(top.get("connections", [])):
+        v = check_table(CONNECTION_SPEC, c, f"[[system.connections]] #{j + 1}", problems)
+        if len(v) == len(CONNECTION_SPEC):
+            connections.append(Connection(v["from"], v["to"], v["factor"], v["offset"]))
+    signals = [s for j, x in enumerate(top.get("signals", [])) if (s := _parse_signal(x, j, base, problems))]
+    events = []
+    for j, e in enumerate(top.get("events", [])):
+        v = check_table(EVENT_SPEC, e, f"[[system.events]] #{j + 1}", problems)
+        if len(v) == len(EVENT_SPEC):
+            events.append(Event(v["time"], v["set"], v["value"]))
+    record = check_table(RECORD_SPEC, top.get("record", {}), "[system.record]", problems).get("signals")
+    if problems:
+        raise SystemConfigError(problems)
+    return System(instances, connections, signals, events, record, top["algorithm"], step, stop_time,
+                  output_interval)
+
+
+def _parse_signal(s, j, base, problems):
+    where = f"[[system.signals]] #{j + 1}"
+    kind = s.get("kind") if isinstance(s, dict) else None
+    if kind not in SIGNAL_KINDS:
+        problems.append(f"{where}: kind must be one of {sorted(SIGNAL_KINDS)}, got {kind!r}")
+        return None
+    spec = _signal_spec(kind)
+    v = check_table(spec, s, f"{where} (kind {kind!r})", problems)
+    if len(v) != len(spec):
+        return None
+    args = {k: x for k, x in v.items() if k not in ("to", "kind")}
+    if kind == "table":
+        from .results import read_csv
+        try:
+            tab = read_csv(base / args["file"])
+            args["_t"], args["_v"] = tab["time"], tab[args["column"]]
+        except (OSError, KeyError, ValueError) as e:
+            problems.append(f"{where}: cannot read column {args['column']!r} of {args['file']}: {e}")
+            return None
+    return Signal(v["to"], kind, args)

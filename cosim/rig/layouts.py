@@ -1,0 +1,147 @@
+"""Layouts: the ways a scenario's rig is cut into our FMUs, registered by name in :data:`LAYOUTS`.
+
+- ``rig``: DrillingRig (the top drive's speed loop inside) + BitTorqueController.
+- ``rig_pi``: DrillingRig (speed_loop false) + SpeedController + BitTorqueController.
+- ``components``: DrillString + DCMotor (top drive) + DCMotor (J1 motor) + SpeedController +
+  BitTorqueController: the motor/shaft cut of the Modelica Standard Library's rotational examples (one side
+  outputs speed, the other returns torque, so every connection is output -> input).
+
+The BitTorqueController gets the bit and top-drive speeds only in its triggered form (the timed form measures
+nothing; unconnected, its inputs keep their start values). The bit-rock friction stays in the FMU that holds
+J1: its slope below w_th makes a cut at the contact unstable at any practical step.
+
+The largest step at which the coupling study found each layout stable is data the study writes
+(``coupling_limits.toml`` beside this file; ``drillsim coupling``), read by :func:`stability_warning`.
+"""
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from fmu_build.physics.params import FRICTION_PARAMETERS, MOTOR_PARAMETERS, STRING_PARAMETERS
+
+from ..core.system import Component, Connection, Signal, System, SystemConfigError
+from .fmus import fmu_path
+
+__all__ = ["LAYOUTS", "Layout", "system_from_scenario", "stability_warning", "COUPLING_LIMITS"]
+
+COUPLING_LIMITS = Path(__file__).with_name("coupling_limits.toml")
+
+
+@dataclass
+class Parts:
+    """What a layout builds: instances in Gauss-Seidel declaration order, wiring, the plant instance (the one
+    holding J1) and the signals recorded by default."""
+    instances: dict
+    connections: list
+    signals: list
+    plant: str
+    record: list
+
+
+@dataclass(frozen=True)
+class Layout:
+    description: str
+    build: object                 # (scenario, build_dir) -> Parts, without the bit controller
+
+
+def _common(sc):
+    p = sc.params
+    return {"n": p.n, "friction": sc.friction, "h_max": sc.h_max,
+            **{k: getattr(p, k) for k in STRING_PARAMETERS + FRICTION_PARAMETERS}}
+
+
+def _motor(p):
+    return {k: getattr(p, k) for k in MOTOR_PARAMETERS}
+
+
+def _pi(p):
+    return {"kp": p.kp, "ki": p.ki, "y_max": p.v_max, "y_min": -p.v_max}
+
+
+def _rig(sc, build_dir, speed_loop):
+    p = sc.params
+    inst = {"rig": Component("rig", fmu_path("DrillingRig", build_dir), 1,
+                             {**_common(sc), **_motor(p), "bm_model": p.bm_model, "speed_loop": speed_loop,
+                              "kp": p.kp, "ki": p.ki, "v_max": p.v_max})}
+    conns = [Connection("bit.tau", "rig.tau_ext") if p.bm_model == "ideal" else Connection("bit.v", "rig.v_bm")]
+    sigs = [Signal("rig.w_ref", "constant", {"value": p.w_ref})]
+    if not speed_loop:
+        inst["pi"] = Component("pi", fmu_path("SpeedController", build_dir), 1, _pi(p))
+        conns += [Connection("rig.w_td", "pi.u_m"), Connection("pi.y", "rig.v_td")]
+        sigs.append(Signal("pi.u_s", "constant", {"value": p.w_ref}))
+    record = ["rig.tau_td", "rig.tau_bm", "rig.i_td", "rig.i_bm"]
+    return Parts(inst, conns, sigs, "rig", record)
+
+
+def _components(sc, build_dir):
+    p = sc.params
+    ideal = p.bm_model == "ideal"
+    inst = {}
+    conns = [Connection("string.w_td", "pi.u_m"), Connection("pi.y", "td_motor.v"),
+             Connection("string.w_td", "td_motor.w"), Connection("td_motor.tau", "string.tau_td")]
+    if ideal:
+        conns.append(Connection("bit.tau", "string.tau_bm"))
+    else:
+        inst["bit_motor"] = Component("bit_motor", fmu_path("DCMotor", build_dir), 1, _motor(p))
+        conns += [Connection("bit.v", "bit_motor.v"), Connection("string.w_bit", "bit_motor.w"),
+                  Connection("bit_motor.tau", "string.tau_bm")]
+    # declared in the Gauss-Seidel order the coupling study used: the motors, the string, the controllers
+    inst["td_motor"] = Component("td_motor", fmu_path("DCMotor", build_dir), 1, _motor(p))
+    inst["string"] = Component("string", fmu_path("DrillString", build_dir), 1, _common(sc))
+    inst["pi"] = Component("pi", fmu_path("SpeedController", build_dir), 1, _pi(p))
+    record = ["td_motor.tau", "td_motor.i"] + ([] if ideal else ["bit_motor.tau", "bit_motor.i"])
+    return Parts(inst, conns, [Signal("pi.u_s", "constant", {"value": p.w_ref})], "string", record)
+
+
+LAYOUTS = {
+    "rig": Layout("DrillingRig with the speed loop inside + BitTorqueController",
+                  lambda sc, d: _rig(sc, d, speed_loop=True)),
+    "rig_pi": Layout("DrillingRig + SpeedController (sampled PI outside) + BitTorqueController",
+                     lambda sc, d: _rig(sc, d, speed_loop=False)),
+    "components": Layout("DrillString + 2 DCMotor + SpeedController + BitTorqueController", _components),
+}
+
+
+def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=None, step_multiples=None) -> System:
+    """The system that runs a physics-level scenario with our FMUs, cut by ``layout`` (default: the scenario's)."""
+    layout = layout or sc.layout
+    if layout not in LAYOUTS:
+        raise SystemConfigError([f"layout must be one of {list(LAYOUTS)}, got {layout!r}"])
+    b = sc.bit_torque
+    if len(sc.bit_kind.windows(b)) > 1:
+        raise SystemConfigError([f"layout {layout!r} runs one J1 torque window; scenario {sc.name} has "
+                                 f"{len(b['windows'])}"])
+    parts = LAYOUTS[layout].build(sc, build_dir)
+    p, plant = sc.params, parts.plant
+    bit = {"R_arm": p.R_arm, "k_t": p.k_t, "k_e": p.k_e, "w_ref": p.w_ref, **sc.bit_kind.fmu_parameters(b, sc.stop_time)}
+    parts.instances["bit"] = Component("bit", fmu_path("BitTorqueController", build_dir), 1, bit)
+    if bit["mode"] == "triggered":              # the timed form measures nothing: no connections to feed it
+        parts.connections += [Connection(f"{plant}.w_bit", "bit.w_bit"), Connection(f"{plant}.w_td", "bit.w_td")]
+    parts.signals.append(Signal(f"{plant}.N_f", "constant", {"value": p.N_f}))
+    for n, m in (step_multiples or {}).items():
+        if n not in parts.instances:
+            raise SystemConfigError([f"step multiple for unknown instance {n!r}; instances: {sorted(parts.instances)}"])
+        parts.instances[n].step_multiple = m
+    record = [f"{plant}.{v}" for v in ("w_td", "w_bit", "twist", "tau_fric", "stuck")] + parts.record + \
+        ["bit.tau", "bit.active"] + (["pi.y"] if "pi" in parts.instances else [])
+    return System(parts.instances, parts.connections, parts.signals, [], record, algorithm or sc.algorithm,
+                  step or sc.step, sc.stop_time, sc.output_interval)
+
+
+def coupling_limits(path=COUPLING_LIMITS) -> dict:
+    """{(layout, algorithm): largest stable step [s]} as the coupling study wrote it ({} when never run)."""
+    if not Path(path).exists():
+        return {}
+    data = tomllib.loads(Path(path).read_text())
+    return {(lay, alg): float(h) for lay, algs in data.get("stable_step", {}).items() for alg, h in algs.items()}
+
+
+def stability_warning(layout, algorithm, step):
+    """A sentence when the coupling study found this layout unstable at this step, else None."""
+    lim = coupling_limits().get((layout, algorithm))
+    if lim is not None and step > lim * (1 + 1e-9):
+        return (f"layout {layout!r} with {algorithm} was unstable above {lim:g} s in the coupling study "
+                f"(docs/coupling.md); step {step:g} s will likely diverge")
+    return None

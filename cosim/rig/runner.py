@@ -1,0 +1,207 @@
+"""``drillsim run``: scenario file -> system -> plan -> master -> writers (CSV, MAT) and the run's own in-memory
+sinks (streaming stick-slip metrics, a bounded buffer for the plots) -> JSON summary, plots.
+
+Data flows one way: nothing here reads the files back. A run that fails writes a summary that says so, with
+the metrics of what did run.
+"""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from fmu_build.physics.metrics import StickSlipStats
+
+from ..core import results as res
+from ..core.master import RunResult, run
+from ..core.system import parse_system
+from .fmus import ensure_fmus, fmu_path
+from .layouts import system_from_scenario
+from .scenario import Scenario, load
+
+__all__ = ["run_scenario", "system_for", "ScenarioSummary", "timing"]
+
+
+def timing(r: RunResult, start_time):
+    """Real-time factor of the run, and its split: loading/initializing the FMUs [s], the steps' factor."""
+    span, steps = r.t_end - start_time, r.wall_s - r.init_s
+    return {"real_time_factor": span / r.wall_s if r.wall_s else None, "init_s": round(r.init_s, 3),
+            "steps_real_time_factor": span / steps if steps > 0 else None}
+
+
+def system_for(sc: Scenario, layout=None, algorithm=None, step=None, build_dir=None, step_multiples=None):
+    """The system of a scenario: its own ``[system]`` table, or its rig cut by a layout."""
+    if sc.system is not None:
+        s = parse_system(sc.system, sc.stop_time, step or sc.step, sc.output_interval,
+                         resolve_fmu=lambda ref: fmu_path(ref, build_dir), base=Path(sc.source).parent)
+        if algorithm:
+            s.algorithm = algorithm
+        for n, m in (step_multiples or {}).items():
+            s.instances[n].step_multiple = m
+        return s
+    s = system_from_scenario(sc, layout, algorithm, step, build_dir, step_multiples)
+    if step and not math.isclose(round(s.output_interval / step) * step, s.output_interval, rel_tol=1e-9):
+        s.output_interval = max(1, math.ceil(s.output_interval / step - 1e-9)) * step   # record every step or so
+    return s
+
+
+class ScenarioSummary:
+    """A writer that keeps the stick-slip metrics of a run as it goes (nothing grows with the run): onset, the
+    scenario's windows, and whether the top drive left its set-point (after the first second, or half the run)."""
+
+    CHUNK = 4096
+
+    def __init__(self, sc: Scenario, stop_time):
+        self.sc, self.w_ref = sc, sc.params.w_ref
+        self.stats = StickSlipStats(self.w_ref, sc.windows)
+        self.t_late = min(1.0, stop_time / 2)
+        self.max_dev, self.n = 0.0, 0
+
+    def open(self, names):
+        self.j_bit = next((j for j, k in enumerate(names) if k == "w_bit" or k.endswith(".w_bit")), None)
+        self.j_td = next((j for j, k in enumerate(names) if k == "w_td" or k.endswith(".w_td")), None)
+        self.buf, self.t_end = [], None
+
+    def row(self, values):
+        self.n += 1
+        self.t_end = values[0]
+        if self.j_bit is not None:
+            self.buf.append((values[0], values[self.j_bit]))
+            if len(self.buf) >= self.CHUNK:
+                self._flush()
+        if self.j_td is not None and values[0] > self.t_late:
+            d = abs(values[self.j_td] - self.w_ref)
+            if not d <= self.max_dev:             # also catches nan
+                self.max_dev = d
+
+    def _flush(self):
+        if self.buf:
+            t, w = zip(*self.buf)
+            self.stats.add(t, w)
+            self.buf = []
+
+    def close(self):
+        self._flush()
+
+    def metrics(self):
+        """{"diverged", "onset", "windows"} for what was recorded (windows that ended by then)."""
+        out = {}
+        if self.j_td is not None and self.n > 2:
+            out["diverged"] = bool(not math.isfinite(self.max_dev) or self.max_dev > 1.0)   # left w_ref +- 1 rad/s
+        if self.j_bit is not None and self.n > 2:
+            out["onset"] = self.stats.onset
+            out["windows"] = {k: self.stats.window(k) for k, (a, b) in self.sc.windows.items()
+                              if b <= self.t_end + 1e-9}
+        return out
+
+
+def _summary(r: RunResult, system, head: dict):
+    return {**head, "success": r.success, "message": r.message, "t_end": r.t_end, "steps": r.steps,
+            "wall_s": round(r.wall_s, 3), **timing(r, system.start_time),
+            "algorithm": system.algorithm, "step": system.step,
+            "instances": {n: {"fmu": str(i.fmu), "step_multiple": i.step_multiple}
+                          for n, i in system.instances.items()},
+            "failed_instance": r.error.instance if r.error else None,
+            "failed_at": r.error.time if r.error else None,
+            "log": [m for _, _, m in r.error.log][-10:] if r.error else []}
+
+
+def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None, build_dir=None,
+                 plots=True, log=print, progress=True, step_multiples=None, output_interval=None, record=None,
+                 keep=False, stop_time=None):
+    """Run a scenario (or an SSP archive / unpacked SSP folder) through the master; write <out>/<name>.csv,
+    .mat, _summary.json and the PNG pair. ``output_interval`` [s] (a whole multiple of the step) and ``record``
+    (``instance.variable`` names) replace the scenario's, and so does ``stop_time`` [s]. ``keep``: also keep every recorded row in memory
+    (``r.outputs["data"]``, a numpy structured array). Returns (RunResult, summary dict)."""
+    p = Path(str(name_or_path))
+    if p.suffix == ".ssp" or (p.is_dir() and (p / "SystemStructure.ssd").exists()):
+        return _run_ssp(p, out, step, algorithm, plots, progress, keep)
+    sc = load(name_or_path)
+    if sc.system is None:
+        ensure_fmus(build_dir, log)
+    system = system_for(sc, layout, algorithm, step, build_dir, step_multiples)
+    if output_interval is not None:
+        system.output_interval = float(output_interval)
+    if stop_time is not None:
+        system.stop_time = float(stop_time)
+    if record:
+        system.record = list(record)
+    stem = Path(out) / sc.name
+    summary_sink = ScenarioSummary(sc, system.stop_time)
+    r, sinks = _run_to_files(system, stem, progress, [summary_sink], keep)
+    summary = {**_summary(r, system, {"scenario": sc.name}), **summary_sink.metrics()}
+    r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
+    if plots and r.steps:
+        from .plotting import plot_pair
+        d = sinks["plot"].data()
+        r.outputs["plots"] = plot_pair(d, stem, title=f"{sc.name} ({system.algorithm}, h = {system.step:g} s): "
+                                                      f"{sc.title}", windows=_windows(d, sc))
+    return r, summary
+
+
+def _run_to_files(system, stem, progress, extra=(), keep=False):
+    """Run with the CSV and MAT writers, a plot buffer (and every row in memory with ``keep``)."""
+    csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")
+    for old in (csv_path, mat_path, Path(f"{stem}_summary.json"), Path(f"{stem}_speed.png"),
+                Path(f"{stem}_torque.png")):
+        old.unlink(missing_ok=True)          # an older run's files must not pass for this run's
+    sinks = {"plot": res.DecimatedBuffer()}
+    if keep:
+        sinks["memory"] = res.MemoryWriter()
+    bar = _Progress() if progress else None
+    r = run(system, writers=[res.CsvWriter(csv_path), res.MatWriter(mat_path), *sinks.values(), *extra],
+            progress=bar)
+    if bar:
+        bar.done()
+    r.outputs = {k: p for k, p in (("csv", csv_path), ("mat", mat_path)) if p.exists()}
+    if keep:
+        r.outputs["data"] = sinks["memory"].array()
+    return r, sinks
+
+
+def _run_ssp(path, out, step, algorithm, plots, progress, keep):
+    from ..interop.ssp import import_ssp
+    system = import_ssp(path, step=step)
+    if algorithm:
+        system.algorithm = algorithm
+    stem = Path(out) / path.stem
+    r, sinks = _run_to_files(system, stem, progress, keep=keep)
+    summary = _summary(r, system, {"ssp": str(path)})
+    r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
+    if plots and r.steps:
+        from .plotting import plot_pair
+        try:
+            r.outputs["plots"] = plot_pair(sinks["plot"].data(), stem, title=path.name)
+        except KeyError:
+            pass                       # not our rig: no paper figure pair to draw
+    return r, summary
+
+
+def _windows(d, sc):
+    key = next((k for k in ("bit.active", "bit.tau") if k in d), None)
+    if key is None:
+        return [(a, b) for a, b in sc.bit_kind.windows(sc.bit_torque)]
+    from .plotting import on_windows
+    return on_windows(d["time"], d[key])
+
+
+class _Progress:
+    """A one-line progress bar on stderr, shown once a run is longer than ~2 s."""
+
+    def __init__(self, stream=sys.stderr):
+        self.stream, self.shown = stream, False
+
+    def __call__(self, t, t_end, wall):
+        frac = t / t_end if t_end else 1.0
+        eta = wall / max(frac, 1e-9) * (1 - frac)
+        if not self.shown and (wall < 0.5 or wall + eta < 2.0):
+            return
+        self.shown = True
+        n = int(30 * frac)
+        self.stream.write(f"\r  [{'#' * n}{'.' * (30 - n)}] t = {t:8.3f} / {t_end:g} s  {t / max(wall, 1e-9):6.1f}x "
+                          f"real time  ETA {eta:5.1f} s")
+        self.stream.flush()
+
+    def done(self):
+        if self.shown:
+            self.stream.write("\n")

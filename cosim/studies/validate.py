@@ -1,0 +1,39 @@
+"""``drillsim validate``: build the FMUs, run every shipped scenario that has a reference trace through the
+master, and compare with the reference traces (``cosim/rig/reference/``) using the tolerances in
+``cosim/rig/reference/tolerances.toml``. Every failure names the scenario, the signal, the time and the error.
+The run's result is compared from memory; ``out`` gets each run's CSV for inspection."""
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..core.master import run
+from ..core.results import CsvWriter, MemoryWriter, read_csv
+from ..rig.compare import REFERENCE_DIR, compare
+from ..rig.fmus import ensure_fmus
+from ..rig.runner import system_for
+from ..rig.scenario import load
+from .reference_traces import reference_scenarios
+
+__all__ = ["validate_all"]
+
+
+def validate_all(out="out/validate", build_dir=None, names=None, layout="rig", log=print):
+    """Return {scenario: [failure strings]} (empty lists when everything passes)."""
+    ensure_fmus(build_dir, log)
+    out = Path(out)
+    report = {}
+    for name in names or reference_scenarios():
+        sc = load(name)
+        system = system_for(sc, layout=layout, build_dir=build_dir)
+        mem = MemoryWriter()
+        r = run(system, writers=[CsvWriter(out / f"{name}.csv"), mem])
+        if not r.success:
+            report[name] = [f"run failed: {r.message}"]
+        else:
+            report[name] = [str(f) for f in compare(mem.data(), read_csv(REFERENCE_DIR / f"{name}.csv"),
+                                                   w_ref=sc.params.w_ref, windows=sc.windows)]
+        log(f"{name:28s} {'ok' if not report[name] else 'FAILED'}  ({r.wall_s:.2f} s wall, "
+            f"{(system.stop_time - system.start_time) / r.wall_s:.0f}x real time)")
+        for f in report[name]:
+            log(f"    {name}: {f}")
+    return report
