@@ -105,13 +105,8 @@ class Execution:
         return hit
 
     def record(self, t, k=0):
-        """One recorded point at time t (step k): a slow instance's outputs are held between its steps."""
-        for sl in self._to_read:
-            if k % sl.m == 0:
-                self.get_recorded(sl)
-        row = (t, *self._pick_row(self.values))
-        for w in self.writers:
-            w.row(row)
+        """One recorded point at time t (step k); replaced by a closure over its locals once initialized."""
+        raise RuntimeError("record() before initialize()")
 
     def tick(self, k):
         """The progress callback, about every 0.2 s of wall time (the loops ask every 256 steps)."""
@@ -157,19 +152,29 @@ class Execution:
         self._prepare_record()
 
     def _prepare_record(self):
-        plan = self.plan
-        self._to_read = [sl for sl in plan.slots if sl.n_rec or sl.n_b]
+        """Bind :meth:`record` to a closure: the recorded point runs every output interval, so its lookups are
+        resolved once here. A slow instance's recorded outputs are read at its own steps and held between."""
+        plan, values, writers, get_recorded = self.plan, self.values, self.writers, self.get_recorded
+        to_read = [sl for sl in plan.slots if sl.n_rec or sl.n_b]
         if all(kind == "v" for kind, _ in plan.record_cols):
             pos = [p for _, p in plan.record_cols]
             if len(pos) > 1:
-                self._pick_row = operator.itemgetter(*pos)
+                pick = operator.itemgetter(*pos)
             else:
-                self._pick_row = (lambda v: (v[pos[0]],)) if pos else (lambda v: ())
+                pick = (lambda v: (v[pos[0]],)) if pos else (lambda v: ())
         else:
             def pick(values):
                 return [float(values[x]) if kind == "v" else float(self.instances[x.split(".", 1)[0]].get(
                     x.split(".", 1)[1])) for kind, x in plan.record_cols]
-            self._pick_row = pick
+
+        def record(t, k=0):
+            for sl in to_read:
+                if k % sl.m == 0:
+                    get_recorded(sl)
+            row = (t, *pick(values))
+            for w in writers:
+                w.row(row)
+        self.record = record
 
     def terminate(self, success):
         for inst in self.instances.values():

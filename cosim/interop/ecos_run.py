@@ -25,12 +25,14 @@ def main(argv):
     sim.init()
     h = float(step)
     n = int(round(float(stop) / h))
-    with open(out, "w") as f:
-        f.write(",".join(['"time"'] + [f'"{s.replace("::", ".")}"' for s in signals]) + "\n")
-        f.write(",".join([repr(0.0)] + [repr(sim.get_real(s)) for s in signals]) + "\n")
-        for k in range(n):
-            sim.step(1)
-            f.write(",".join([repr((k + 1) * h)] + [repr(sim.get_real(s)) for s in signals]) + "\n")
+    from cosim.core.results import CsvWriter
+    w = CsvWriter(out)
+    w.open(["time"] + [s.replace("::", ".") for s in signals])
+    w.row([0.0] + [sim.get_real(s) for s in signals])
+    for k in range(n):
+        sim.step(1)
+        w.row([(k + 1) * h] + [sim.get_real(s) for s in signals])
+    w.close()
     sim.terminate()
 
 

@@ -9,19 +9,19 @@ __all__ = ["variable_table", "write_variable_table"]
 
 
 def variable_table(fmu_paths) -> str:
-    L = ["# FMU variables", "", "Generated from the model descriptions by `drillsim build --docs docs/fmus.md`; "
+    lines = ["# FMU variables", "", "Generated from the model descriptions by `drillsim build --docs docs/fmus.md`; "
          "a test checks it is current.", ""]
     for path in sorted(map(Path, fmu_paths), key=lambda p: p.stem):
         md = read_model_description(str(path))
-        L += [f"## {md.modelName}", "", md.description or "", "",
+        lines += [f"## {md.modelName}", "", md.description or "", "",
               "| name | causality | variability | unit | start | description |", "|---|---|---|---|---|---|"]
         for v in md.modelVariables:
-            L.append(f"| `{v.name}` | {v.causality} | {v.variability} | {v.unit or ''} | "
+            lines.append(f"| `{v.name}` | {v.causality} | {v.variability} | {v.unit or ''} | "
                      f"{'' if v.start is None else v.start} | {v.description or ''} |")
         deps = [f"`{u.variable.name}` <- " + (", ".join(f"`{d.name}`" for d in u.dependencies) or "(none)")
                 for u in md.outputs]
-        L += ["", "Output dependencies (direct feedthrough): " + "; ".join(deps) + ".", ""]
-    return "\n".join(L)
+        lines += ["", "Output dependencies (direct feedthrough): " + "; ".join(deps) + ".", ""]
+    return "\n".join(lines)
 
 
 def write_variable_table(fmu_paths, out) -> Path:

@@ -27,12 +27,14 @@ def main(argv):
         vr = next(v.reference for v in ex.slave_variables(idx[inst]) if v.name.decode() == var)
         ref[s] = (idx[inst], vr)
     n = int(round(float(stop) / float(step)))
-    with open(out, "w") as f:
-        f.write(",".join(['"time"'] + [f'"{s}"' for s in signals]) + "\n")
-        for k in range(n):
-            ex.step()
-            vals = [obs.last_real_values(slave_index=i, variable_references=[vr])[0] for i, vr in ref.values()]
-            f.write(",".join([repr((k + 1) * float(step))] + [repr(v) for v in vals]) + "\n")
+    from cosim.core.results import CsvWriter
+    w = CsvWriter(out)
+    w.open(["time"] + list(signals))
+    for k in range(n):
+        ex.step()
+        w.row([(k + 1) * float(step)] + [obs.last_real_values(slave_index=i, variable_references=[vr])[0]
+                                         for i, vr in ref.values()])
+    w.close()
 
 
 if __name__ == "__main__":

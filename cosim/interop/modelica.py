@@ -30,7 +30,7 @@ def _mo(v):
 
 def paper_record(name="paper") -> str:
     p = PARAMETER_SETS[name]
-    L = ["within DrillString.Parameters;",
+    lines = ["within DrillString.Parameters;",
          'record Paper "The paper parameter set (generated from fmu_build/physics/params.py by drillsim modelica; '
          'do not edit)"',
          "  extends Modelica.Icons.Record;",
@@ -50,11 +50,11 @@ def paper_record(name="paper") -> str:
         else:
             typ = f'Real(unit="{unit}")' if unit else "Real"
         if typ.startswith("Real("):
-            L.append(f'  parameter Real {f.name}(unit="{unit}") = {_mo(v)} "{desc}";')
+            lines.append(f'  parameter Real {f.name}(unit="{unit}") = {_mo(v)} "{desc}";')
         else:
-            L.append(f'  parameter {typ} {f.name} = {_mo(v)} "{desc}";')
-    L += ["end Paper;", ""]
-    return "\n".join(L)
+            lines.append(f'  parameter {typ} {f.name} = {_mo(v)} "{desc}";')
+    lines += ["end Paper;", ""]
+    return "\n".join(lines)
 
 
 def write_paper_record(package=PACKAGE) -> Path:

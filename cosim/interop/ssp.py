@@ -113,6 +113,7 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), {"startTime": repr(system.start_time),
                                                         "stopTime": repr(system.stop_time)})
     out.parent.mkdir(parents=True, exist_ok=True)
+    ET.indent(root)                         # one element a line: the schema's line numbers then point somewhere
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as z:
         z.writestr("SystemStructure.ssd", ET.tostring(root, xml_declaration=True, encoding="UTF-8"))
         for fn, ps in ssvs.items():
@@ -151,117 +152,167 @@ def _value(el):
     raise ValueError(f"parameter {el.get('name')!r} has no supported value type")
 
 
+SCHEMA_DIR = Path(__import__("fmpy").__file__).parent / "ssp" / "schema"   # the SSP 1.0 XSDs FMPy ships
+
+
+def schema_problems(xml_path, xsd="SystemStructureDescription.xsd"):
+    """The SSP 1.0 schema's complaints about a file (line and message each); [] when it is valid."""
+    from lxml import etree
+    try:
+        doc = etree.parse(str(xml_path))
+    except etree.XMLSyntaxError as e:
+        return [f"{Path(xml_path).name}: not well-formed XML: {e}"]
+    schema = etree.XMLSchema(file=str(SCHEMA_DIR / xsd))
+    if schema.validate(doc):
+        return []
+    def short(msg):
+        for prefix, uri in NS.items():
+            msg = msg.replace("{" + uri + "}", prefix + ":")
+        return msg
+    return [f"{Path(xml_path).name} line {e.line}: {short(e.message)} (SSP 1.0 schema {xsd})" for e in schema.error_log]
+
+
 def import_ssp(path, step=None, stop_time=None, output_interval=None):
-    """An SSP archive or unpacked folder -> System. Unsupported content is reported by name."""
+    """An SSP archive or unpacked folder -> System. The files are checked against the SSP 1.0 schema first;
+    then content we do not run is reported by name (every problem at once) rather than run as something else."""
     path = Path(path)
-    if path.is_dir():
-        base = path
-    else:
-        base = Path(tempfile.mkdtemp(prefix="drillsim_ssp_"))
-        with zipfile.ZipFile(path) as z:
-            z.extractall(base)
+    base = _unpacked(path)
     ssd = base / "SystemStructure.ssd"
     if not ssd.exists():
         raise SystemConfigError([f"{path}: no SystemStructure.ssd"])
+    problems = schema_problems(ssd)
+    if problems:
+        raise SystemConfigError(problems, source=str(path))
     root = ET.parse(ssd).getroot()
-    P = []
     sysel = root.find(_q("ssd", "System"))
-    if sysel is None:
-        raise SystemConfigError([f"{path}: no ssd:System"])
-    known_sys = {_q("ssd", t) for t in ("Elements", "Connections", "Annotations", "Connectors")}
-    for ch in sysel:
-        if ch.tag not in known_sys:
-            P.append(f"unsupported element in the system: {ch.tag.split('}')[-1]}")
-    hints = {}
-    insts = {}
+    known = {_q("ssd", t) for t in ("Elements", "Connections", "Annotations", "Connectors")}
+    problems = [f"unsupported element in the system: {ch.tag.split('}')[-1]}" for ch in sysel if ch.tag not in known]
+    instances, hints = {}, {}
     for comp in sysel.find(_q("ssd", "Elements")) or []:
-        if comp.tag != _q("ssd", "Component"):
-            P.append(f"unsupported element {comp.tag.split('}')[-1]} {comp.get('name')!r} (only FMU components; "
-                     "nested systems are not supported)")
+        c = _component(comp, base, hints, problems)
+        if c is not None:
+            instances[c.name] = c
+    connections = [c for el in sysel.find(_q("ssd", "Connections")) or [] if (c := _connection(el, problems))]
+    t0, t1, h = _experiment(root, hints, step, stop_time, problems)
+    if problems:
+        raise SystemConfigError(problems, source=str(path))
+    for n, hv in hints.items():
+        if n in instances:
+            instances[n].step_multiple = max(1, round(hv / h))
+    return System(instances, connections, _input_signals(instances), [], None, "jacobi", h, t1,
+                  output_interval or h, start_time=t0)
+
+
+def _unpacked(path):
+    if path.is_dir():
+        return path
+    base = Path(tempfile.mkdtemp(prefix="drillsim_ssp_"))
+    with zipfile.ZipFile(path) as z:
+        z.extractall(base)
+    return base
+
+
+def _component(comp, base, hints, problems):
+    """One ssd:Component -> Component (its FMU, parameter bindings, step-size hint), or None with problems."""
+    if comp.tag != _q("ssd", "Component"):
+        problems.append(f"unsupported element {comp.tag.split('}')[-1]} {comp.get('name')!r} (only FMU components; "
+                        "nested systems are not supported)")
+        return None
+    n = comp.get("name")
+    source = comp.get("source", "")
+    if source.startswith("proxyfmu://"):          # ecos' process isolation: the file is the same FMU
+        from urllib.parse import parse_qs, urlparse
+        source = parse_qs(urlparse(source).query).get("file", [""])[0]
+    params = {}
+    for ch in comp:
+        tag = ch.tag.split("}")[-1]
+        if tag == "ParameterBindings":
+            _bindings(n, ch, base, params, problems)
+        elif tag == "Annotations":
+            for a in ch:
+                hint = a.find(_q("osp", "StepSizeHint"))
+                if hint is not None:
+                    hints[n] = float(hint.get("value"))
+        elif tag != "Connectors":
+            problems.append(f"component {n}: unsupported element {tag}")
+    if not (base / source).exists():
+        problems.append(f"component {n}: FMU not found at {comp.get('source')}")
+        return None
+    return Component(n, base / source, 1, params)
+
+
+def _bindings(n, el, base, params, problems):
+    """The values of a component's ssd:ParameterBindings into ``params``; a parameter bound twice with different
+    values is refused (libcosim and ecos silently apply the first)."""
+    where_of = {}
+    for pb in el:
+        if pb.find(_q("ssd", "ParameterMapping")) is not None:
+            problems.append(f"component {n}: ParameterMapping is not supported")
+        if pb.get("prefix"):
+            problems.append(f"component {n}: ParameterBinding prefix is not supported")
+        if pb.get("source"):
+            file = base / pb.get("source")
+            bad = schema_problems(file, "SystemStructureParameterValues.xsd")
+            if bad:
+                problems.extend(f"component {n}: {b}" for b in bad)
+                continue
+            ps = ET.parse(file).getroot()
+        else:
+            pv = pb.find(_q("ssd", "ParameterValues"))
+            ps = pv.find(_q("ssv", "ParameterSet")) if pv is not None else None
+        if ps is None:
+            problems.append(f"component {n}: a ParameterBinding without a source or inline values")
             continue
-        n = comp.get("name")
-        source = comp.get("source", "")
-        if source.startswith("proxyfmu://"):          # ecos' process isolation: the file is the same FMU
-            from urllib.parse import parse_qs, urlparse
-            source = parse_qs(urlparse(source).query).get("file", [""])[0]
-        src = base / source
-        params, bound = {}, {}
-        for ch in comp:
-            tag = ch.tag.split("}")[-1]
-            if tag == "ParameterBindings":
-                for pb in ch:
-                    if pb.find(_q("ssd", "ParameterMapping")) is not None:
-                        P.append(f"component {n}: ParameterMapping is not supported")
-                    if pb.get("prefix"):
-                        P.append(f"component {n}: ParameterBinding prefix is not supported")
-                    if pb.get("source"):
-                        ps = ET.parse(base / pb.get("source")).getroot()
-                    else:
-                        pv = pb.find(_q("ssd", "ParameterValues"))
-                        ps = pv.find(_q("ssv", "ParameterSet")) if pv is not None else None
-                    if ps is None:
-                        P.append(f"component {n}: a ParameterBinding without a source or inline values")
-                        continue
-                    where = pb.get("source") or "inline values"
-                    for p in ps.find(_q("ssv", "Parameters")) or []:
-                        try:
-                            v = _value(p)
-                        except ValueError as e:
-                            P.append(f"component {n}: {e}")
-                            continue
-                        k = p.get("name")
-                        if k in params and params[k] != v:
-                            # tools disagree here (libcosim and ecos apply the first binding): refuse, say so
-                            P.append(f"component {n}: parameter {k} is bound more than once with different values "
-                                     f"({params[k]!r} in {bound[k]}, {v!r} in {where}); libcosim and ecos apply "
-                                     "the first binding, so the file is ambiguous")
-                            continue
-                        params[k], bound[k] = v, where
-            elif tag == "Annotations":
-                for a in ch:
-                    h = a.find(_q("osp", "StepSizeHint"))
-                    if h is not None:
-                        hints[n] = float(h.get("value"))
-            elif tag not in ("Connectors",):
-                P.append(f"component {n}: unsupported element {tag}")
-        if not src.exists():
-            P.append(f"component {n}: FMU not found at {comp.get('source')}")
-            continue
-        insts[n] = Component(n, src, 1, params)
-    conns = []
-    for c in sysel.find(_q("ssd", "Connections")) or []:
-        f, o = 1.0, 0.0
-        for tr in c:
-            tag = tr.tag.split("}")[-1]
-            if tag == "LinearTransformation":
-                f, o = float(tr.get("factor", 1.0)), float(tr.get("offset", 0.0))
-            else:
-                P.append(f"connection {c.get('startElement')}.{c.get('startConnector')} -> {c.get('endElement')}."
-                         f"{c.get('endConnector')}: unsupported transformation {tag}")
-        if c.get("startElement") is None or c.get("endElement") is None:
-            P.append("connections to the system's own connectors are not supported")
-            continue
-        conns.append(Connection(f"{c.get('startElement')}.{c.get('startConnector')}",
-                                f"{c.get('endElement')}.{c.get('endConnector')}", f, o))
+        where = pb.get("source") or "inline values"
+        for p in ps.find(_q("ssv", "Parameters")) or []:
+            try:
+                v = _value(p)
+            except ValueError as e:
+                problems.append(f"component {n}: {e}")
+                continue
+            k = p.get("name")
+            if k in params and params[k] != v:
+                problems.append(f"component {n}: parameter {k} is bound more than once with different values "
+                                f"({params[k]!r} in {where_of[k]}, {v!r} in {where}); libcosim and ecos apply "
+                                "the first binding, so the file is ambiguous")
+                continue
+            params[k], where_of[k] = v, where
+
+
+def _connection(c, problems):
+    f, o = 1.0, 0.0
+    for tr in c:
+        tag = tr.tag.split("}")[-1]
+        if tag == "LinearTransformation":
+            f, o = float(tr.get("factor", 1.0)), float(tr.get("offset", 0.0))
+        else:
+            problems.append(f"connection {c.get('startElement')}.{c.get('startConnector')} -> "
+                            f"{c.get('endElement')}.{c.get('endConnector')}: unsupported transformation {tag}")
+    if c.get("startElement") is None or c.get("endElement") is None:
+        problems.append("connections to the system's own connectors are not supported")
+        return None
+    return Connection(f"{c.get('startElement')}.{c.get('startConnector')}",
+                      f"{c.get('endElement')}.{c.get('endConnector')}", f, o)
+
+
+def _experiment(root, hints, step, stop_time, problems):
+    """Start and stop time and the base step: the arguments, else the DefaultExperiment and the step hints."""
     de = root.find(_q("ssd", "DefaultExperiment"))
     t0 = float(de.get("startTime", 0.0)) if de is not None else 0.0
     t1 = stop_time or (float(de.get("stopTime")) if de is not None and de.get("stopTime") else None)
     if t1 is None:
-        P.append("no stop time: give one (DefaultExperiment stopTime or --stop-time)")
+        problems.append("no stop time: give one (DefaultExperiment stopTime or --stop-time)")
     h = step or (min(hints.values()) if hints else None)
     if h is None:
-        P.append("no step size: give one (osp:StepSizeHint or --step)")
-    if P:
-        raise SystemConfigError(P, source=str(path))
-    for n, hv in hints.items():
-        if n in insts:
-            m = round(hv / h)
-            insts[n].step_multiple = max(1, m)
-    # parameters that are inputs become constant signals so connections can still override nothing twice
+        problems.append("no step size: give one (osp:StepSizeHint or --step)")
+    return t0, t1, h
+
+
+def _input_signals(instances):
+    """Bound values of inputs become constant signals (a parameter binding of an input sets it once)."""
     sigs = []
-    for n, inst in insts.items():
-        md = read_model_description(str(inst.fmu))
-        causal = {v.name: v.causality for v in md.modelVariables}
-        for k in [k for k in inst.parameters if causal.get(k) == "input"]:
+    for n, inst in instances.items():
+        causality = {v.name: v.causality for v in read_model_description(str(inst.fmu)).modelVariables}
+        for k in [k for k in inst.parameters if causality.get(k) == "input"]:
             sigs.append(Signal(f"{n}.{k}", "constant", {"value": inst.parameters.pop(k)}))
-    return System(insts, conns, sigs, [], None, "jacobi", h, t1, output_interval or h, start_time=t0)
+    return sigs

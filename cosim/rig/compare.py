@@ -55,11 +55,11 @@ def _on_ref_time(res, ref_t, name):
 def compare(res: dict, ref: dict, w_ref, windows=None, tol=None):
     """All failures of ``res`` against ``ref`` (dicts of arrays with "time"); empty list when it passes."""
     tol = tol or load_tolerances()
-    F = []
+    failures = []
     t = _col(ref, "time")
     t_res = _col(res, "time")
     if t_res[-1] < t[-1] - 1e-9:
-        F.append(Failure("time", float(t_res[-1]), float(t[-1] - t_res[-1]), 0.0, "result ends early"))
+        failures.append(Failure("time", float(t_res[-1]), float(t[-1] - t_res[-1]), 0.0, "result ends early"))
         t = t[t <= t_res[-1] + 1e-12]
         ref = {k: np.asarray(v)[: t.size] for k, v in ref.items()}
     on_ref = metrics.onset_time(t, _col(ref, "w_bit"), w_ref)
@@ -72,24 +72,24 @@ def compare(res: dict, ref: dict, w_ref, windows=None, tol=None):
         err = np.abs(x - r) - (c["atol"] + c["rtol"] * np.abs(r))
         if err.size and err.max() > 0:
             k = int(np.argmax(err))
-            F.append(Failure(name, float(t[pre][k]), float(abs(x[k] - r[k])), c["atol"] + c["rtol"] * abs(r[k]),
+            failures.append(Failure(name, float(t[pre][k]), float(abs(x[k] - r[k])), c["atol"] + c["rtol"] * abs(r[k]),
                              "pointwise before onset"))
     ft = tol["features"]
     if math.isfinite(on_ref) != math.isfinite(on_res) or (
             math.isfinite(on_ref) and abs(on_res - on_ref) > ft["onset_atol"]):
-        F.append(Failure("w_bit", on_ref, abs(on_res - on_ref), ft["onset_atol"],
+        failures.append(Failure("w_bit", on_ref, abs(on_res - on_ref), ft["onset_atol"],
                          f"onset time (result {on_res:.4f} s, reference {on_ref:.4f} s)"))
     b_ref = metrics.breakaways(t, _col(ref, "w_bit"), w_ref)
     b_res = metrics.breakaways(t_res, _col(res, "w_bit"), w_ref)
     b_res = b_res[b_res <= t[-1]]
     if b_ref.size != b_res.size:
-        F.append(Failure("w_bit", float(t[-1]), abs(b_ref.size - b_res.size), 0,
+        failures.append(Failure("w_bit", float(t[-1]), abs(b_ref.size - b_res.size), 0,
                          f"number of breakaways (result {b_res.size}, reference {b_ref.size})"))
     elif b_ref.size:
         d = np.abs(b_res - b_ref)
         k = int(np.argmax(d))
         if d[k] > ft["breakaway_atol"]:
-            F.append(Failure("w_bit", float(b_ref[k]), float(d[k]), ft["breakaway_atol"], "breakaway time"))
+            failures.append(Failure("w_bit", float(b_ref[k]), float(d[k]), ft["breakaway_atol"], "breakaway time"))
     for wname, (a, b) in (windows or {}).items():
         if b > t[-1] + 1e-9:
             continue
@@ -98,10 +98,10 @@ def compare(res: dict, ref: dict, w_ref, windows=None, tol=None):
         for key, at in (("severity", ft["severity_atol"]), ("w_bit_max", ft["w_bit_extrema_atol"]),
                         ("w_bit_min", ft["w_bit_extrema_atol"])):
             if abs(mx[key] - mr[key]) > at:
-                F.append(Failure("w_bit", a, abs(mx[key] - mr[key]), at, f"{key} in window {wname} [{a}, {b}]"))
+                failures.append(Failure("w_bit", a, abs(mx[key] - mr[key]), at, f"{key} in window {wname} [{a}, {b}]"))
         if math.isfinite(mr["period"]) and not (math.isfinite(mx["period"]) and
                                                 abs(mx["period"] / mr["period"] - 1) <= ft["period_rtol"]):
-            F.append(Failure("w_bit", a, abs(mx["period"] - mr["period"]), ft["period_rtol"] * mr["period"],
+            failures.append(Failure("w_bit", a, abs(mx["period"] - mr["period"]), ft["period_rtol"] * mr["period"],
                              f"period in window {wname} [{a}, {b}]"))
     bd = tol["band"]
     post = ~pre
@@ -117,7 +117,7 @@ def compare(res: dict, ref: dict, w_ref, windows=None, tol=None):
             err[pre] = -1
             if err.max() > 0:
                 k = int(np.argmax(err))
-                F.append(Failure(name, float(t[k]), float(err[k] + bd[name]), bd[name],
+                failures.append(Failure(name, float(t[k]), float(err[k] + bd[name]), bd[name],
                                  f"outside the reference band +-{bd['width']} s"))
-    return F
+    return failures
 

@@ -131,11 +131,25 @@ class Claim:
 
 
 def claims(m: dict, sweep=None, sens=None):
-    """The paper's claims against our numbers. ``m``: scenario name -> scenario_metrics."""
-    C = []
+    """The paper's claims against our numbers. ``m``: scenario name -> scenario_metrics; ``sweep``: the phase
+    sweep; ``sens``: [(b_element, finding 5 holds)]."""
+    out = _scenario_claims(m)
+    if sweep is not None:
+        out += _sweep_claims(sweep)
+    if sens is not None:
+        ok = [b_ for b_, st in sens if st]
+        out.append(Claim("fragility", "finding 5 (no return) vs element damping b", "(one value)",
+                         f"holds for b in {sorted(ok)} of {[b_ for b_, _ in sens]} N m s/rad", bool(ok),
+                         "finding 5 is fragile: it depends on where the switch-off leaves the state relative to "
+                         "the basin of the stick-slip cycle"))
+    return out
+
+
+def _scenario_claims(m):
+    found = []
     b = m["baseline"]
     ss = b["windows"]["stick_slip"]
-    C.append(Claim("onset", "stick-slip begins around t = 9 s and persists", "around 9 s",
+    found.append(Claim("onset", "stick-slip begins around t = 9 s and persists", "around 9 s",
                    f"onset {b['onset']:.3f} s; severity {ss['severity']:.3f}, stick fraction "
                    f"{ss['stick_fraction']:.2f}, period {ss['period']:.3f} s in [12, 40] s",
                    8.0 <= b["onset"] <= 10.0 and ss["stick_slip"]))
@@ -145,12 +159,12 @@ def claims(m: dict, sweep=None, sens=None):
         return w["on"], w["after"]
 
     on15, af15 = on_off("bit_torque_15s")
-    C.append(Claim("15s", "J1 torque from 15 s to 30 s: no stick-slip while applied (Figs. 5-6)",
+    found.append(Claim("15s", "J1 torque from 15 s to 30 s: no stick-slip while applied (Figs. 5-6)",
                    "removed while on",
                    f"severity on {on15['severity']:.3f} (baseline {ss['severity']:.3f}); after switch-off "
                    f"{af15['severity']:.3f}", not on15["stick_slip"]))
     on14, _ = on_off("bit_torque_14s")
-    C.append(Claim("14s", "the same from 14 s has no effect (Figs. 7-8)", "no effect",
+    found.append(Claim("14s", "the same from 14 s has no effect (Figs. 7-8)", "no effect",
                    f"severity on {on14['severity']:.3f}; at 14 s the bit is stuck "
                    f"(w_bit {m['bit_torque_14s']['w_bit_on']:.2g} rad/s)", on14["stick_slip"]))
     on13, _ = on_off("bit_torque_13_25s")
@@ -158,7 +172,7 @@ def claims(m: dict, sweep=None, sens=None):
     d13 = abs(m["bit_torque_13_25s"]["w_bit_on"] - m["bit_torque_13_25s"]["w_td_on"])
     d15 = abs(m["bit_torque_15s"]["w_bit_on"] - m["bit_torque_15s"]["w_td_on"])
     better = t13 < 0.98 * t15
-    C.append(Claim("13.25s", "the same from 13.25 s works better than from 15 s (Figs. 9-10)",
+    found.append(Claim("13.25s", "the same from 13.25 s works better than from 15 s (Figs. 9-10)",
                    "better (smaller transient)",
                    f"removed: {not on13['stick_slip']}; switch-on transient rms(w_bit - w_td) over 3 s: "
                    f"{t13:.3f} rad/s from 13.25 s vs {t15:.3f} rad/s from 15 s; |w_bit - w_td| at switch-on "
@@ -167,69 +181,67 @@ def claims(m: dict, sweep=None, sens=None):
                    "the two transients are within 2 % of each other: not distinguishable at these absolute "
                    "times; the phase sweep tests the rule behind the claim"))
     onl, afl = on_off("bit_torque_15s_literal")
-    C.append(Claim("literal", "sign: -0.29 N m read literally (braking while the bit decelerates)",
+    found.append(Claim("literal", "sign: -0.29 N m read literally (braking while the bit decelerates)",
                    "(the paper says it works)",
                    f"severity on {onl['severity']:.3f}: it does not remove stick-slip; the working torque "
                    f"opposes the bit's acceleration (+0.29 N m in our convention)", onl["stick_slip"],
                    "the paper's text fits only if its J1 torque is counted positive against the rotation"))
     ona, afa = on_off("bit_torque_accelerating")
-    C.append(Claim("accelerating", "torque against the rotation applied while J1 accelerates: stick-slip gone, "
+    found.append(Claim("accelerating", "torque against the rotation applied while J1 accelerates: stick-slip gone, "
                    "and it does not come back after switch-off (Figs. 11-12)", "gone, does not return",
                    f"severity on {ona['severity']:.3f}, after switch-off {afa['severity']:.3f} over "
                    f"[33, 60] s", (not ona["stick_slip"]) and not afa["stick_slip"]))
     onf, aff = on_off("bit_torque_15s")
-    C.append(Claim("decelerating-returns", "torque applied while J1 decelerates: stick-slip returns after "
+    found.append(Claim("decelerating-returns", "torque applied while J1 decelerates: stick-slip returns after "
                    "switch-off (Fig. 5 after 30 s)", "returns", f"severity after switch-off {aff['severity']:.3f}",
                    aff["stick_slip"]))
     tr_ideal = m.get("triggered_rising_ideal")
     if tr_ideal:
         oi, ai = tr_ideal["windows"]["on"], tr_ideal["windows"]["after"]
         bi = m["baseline_ideal"]["windows"]["stick_slip"]
-        C.append(Claim("ideal-source", "J1 motor as an ideal torque source instead of a DC motor",
+        found.append(Claim("ideal-source", "J1 motor as an ideal torque source instead of a DC motor",
                        "(not studied)", f"baseline period {bi['period']:.3f} s (DC motor {ss['period']:.3f} s); "
                        f"rising-triggered torque removes stick-slip (severity {oi['severity']:.3f}) but it returns "
                        f"after switch-off ({ai['severity']:.3f})", (not oi["stick_slip"]) and ai["stick_slip"],
                        "finding 5 needs the DC motor's back-EMF damping k_t k_e / R = 0.022 N m s/rad at J1"))
     if "baseline_karnopp" in m:
         bk = m["baseline_karnopp"]
-        C.append(Claim("karnopp", "friction law: Karnopp stick/slip instead of Eq. 7-8", "(Eq. 7-8 only)",
+        found.append(Claim("karnopp", "friction law: Karnopp stick/slip instead of Eq. 7-8", "(Eq. 7-8 only)",
                        f"onset {bk['onset']:.3f} s vs {b['onset']:.3f} s; period "
                        f"{bk['windows']['stick_slip']['period']:.3f} s vs {ss['period']:.3f} s",
                        abs(bk["onset"] - b["onset"]) < 0.05 and
                        abs(bk["windows"]["stick_slip"]["period"] - ss["period"]) < 0.02,
                        "below w_th Eq. 8 creeps at < 1e-4 rad/s; Karnopp holds the bit at 0: same cycle"))
-    if sweep is not None:
-        rows = sweep["rows"]
-        pos = [r for r in rows if r.level > 0]
-        neg = [r for r in rows if r.level < 0]
-        work_pos = [r for r in pos if r.removed]
-        work_neg = [r for r in neg if r.removed]
-        decel_ok = all(r.accel < 0 for r in work_pos)
-        accel_ok = all(r.accel > 0 for r in work_neg)
-        lit = [r for r in neg if r.accel < 0 and r.w_bit > 1e-3]
-        C.append(Claim("sweep-sign", f"phase sweep ({len(pos)} phases x 2 signs): which switch-on phases remove "
-                       "stick-slip", "works when switched on while the bit decelerates",
-                       f"+{TAU_PAPER} N m removes it at {len(work_pos)}/{len(pos)} phases, all with the bit "
-                       f"decelerating: {decel_ok}; -{TAU_PAPER} N m at {len(work_neg)}/{len(neg)}, all "
-                       f"accelerating: {accel_ok}; braking while decelerating works at "
-                       f"{sum(r.removed for r in lit)}/{len(lit)}", bool(work_pos) and decel_ok and accel_ok
-                       and not any(r.removed for r in lit)))
-        gap = [abs(r.w_bit - r.w_td) for r in work_pos]
-        rho = _spearman(gap, [r.transient_rms for r in work_pos])
-        C.append(Claim("sweep-gap", "better the closer the top-drive speed is to the bit speed at switch-on",
-                       "closer is better", f"Spearman rank correlation of |w_bit - w_td| at switch-on with the "
-                       f"transient rms over the {len(work_pos)} working phases: {rho:+.2f}", rho > 0.5))
-        stays = [r for r in rows if r.stays_removed]
-        C.append(Claim("sweep-return", "after switch-off: stays removed only if switched on while accelerating",
-                       "(Figs. 11-12)", f"stays removed at {len(stays)} runs, levels "
-                       f"{sorted({r.level for r in stays})}", all(r.level < 0 for r in stays) and bool(stays)))
-    if sens is not None:
-        ok = [b_ for b_, st in sens if st]
-        C.append(Claim("fragility", "finding 5 (no return) vs element damping b", "(one value)",
-                       f"holds for b in {sorted(ok)} of {[b_ for b_, _ in sens]} N m s/rad", bool(ok),
-                       "finding 5 is fragile: it depends on where the switch-off leaves the state relative to "
-                       "the basin of the stick-slip cycle"))
-    return C
+    return found
+
+
+def _sweep_claims(sweep):
+    found = []
+    rows = sweep["rows"]
+    pos = [r for r in rows if r.level > 0]
+    neg = [r for r in rows if r.level < 0]
+    work_pos = [r for r in pos if r.removed]
+    work_neg = [r for r in neg if r.removed]
+    decel_ok = all(r.accel < 0 for r in work_pos)
+    accel_ok = all(r.accel > 0 for r in work_neg)
+    lit = [r for r in neg if r.accel < 0 and r.w_bit > 1e-3]
+    found.append(Claim("sweep-sign", f"phase sweep ({len(pos)} phases x 2 signs): which switch-on phases remove "
+                   "stick-slip", "works when switched on while the bit decelerates",
+                   f"+{TAU_PAPER} N m removes it at {len(work_pos)}/{len(pos)} phases, all with the bit "
+                   f"decelerating: {decel_ok}; -{TAU_PAPER} N m at {len(work_neg)}/{len(neg)}, all "
+                   f"accelerating: {accel_ok}; braking while decelerating works at "
+                   f"{sum(r.removed for r in lit)}/{len(lit)}", bool(work_pos) and decel_ok and accel_ok
+                   and not any(r.removed for r in lit)))
+    gap = [abs(r.w_bit - r.w_td) for r in work_pos]
+    rho = _spearman(gap, [r.transient_rms for r in work_pos])
+    found.append(Claim("sweep-gap", "better the closer the top-drive speed is to the bit speed at switch-on",
+                   "closer is better", f"Spearman rank correlation of |w_bit - w_td| at switch-on with the "
+                   f"transient rms over the {len(work_pos)} working phases: {rho:+.2f}", rho > 0.5))
+    stays = [r for r in rows if r.stays_removed]
+    found.append(Claim("sweep-return", "after switch-off: stays removed only if switched on while accelerating",
+                   "(Figs. 11-12)", f"stays removed at {len(stays)} runs, levels "
+                   f"{sorted({r.level for r in stays})}", all(r.level < 0 for r in stays) and bool(stays)))
+    return found
 
 
 def sensitivity_b(values=(0.07, 0.08, 0.085, 0.09, 0.095, 0.10, 0.11)):
@@ -265,14 +277,14 @@ def report(out="out", n_phases=60, with_sensitivity=True, scenarios=None, log=pr
         _plot_sweep(sweep, out / "phase_sweep.png")
         log(f"phase sweep: {n_phases} phases x 2 signs done")
     sens = sensitivity_b() if with_sensitivity else None
-    C = claims(m, sweep, sens)
-    _write_md(out / "report.md", C, m, sweep, walls)
-    res.write_summary(out / "summary.json", {"scenarios": m, "claims": [asdict(c) for c in C],
+    found = claims(m, sweep, sens)
+    _write_md(out / "report.md", found, m, sweep, walls)
+    res.write_summary(out / "summary.json", {"scenarios": m, "claims": [asdict(c) for c in found],
                                               "sweep": None if not sweep else {
                                                   "t_breakaway": sweep["t_breakaway"], "period": sweep["period"],
                                                   "rows": [asdict(r) for r in sweep["rows"]]},
                                               "sensitivity_b": sens, "wall_time_s": walls})
-    return C, m, sweep
+    return found, m, sweep
 
 
 def _plot_sweep(sweep, path):
@@ -308,33 +320,33 @@ def _f(x, fmt=".3f"):
     return "n/a" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
 
 
-def _write_md(path, C, m, sweep, walls):
-    L = ["# The paper's findings: paper vs ours", "",
+def _write_md(path, found, m, sweep, walls):
+    lines = ["# The paper's findings: paper vs ours", "",
          "Generated by `drillsim report`. Sign convention: a positive J1 torque accelerates the bit "
          "(docs/conventions.md); the paper's '-0.29 N m' is our +0.29 N m.", "",
          "| claim | paper | ours | holds |", "|---|---|---|---|"]
-    for c in C:
-        L.append(f"| {c.claim} | {c.paper} | {c.ours}{' (' + c.note + ')' if c.note else ''} | "
+    for c in found:
+        lines.append(f"| {c.claim} | {c.paper} | {c.ours}{' (' + c.note + ')' if c.note else ''} | "
                  f"{'yes' if c.holds else '**no**'} |")
-    L += ["", "## Metrics per scenario and window", "",
+    lines += ["", "## Metrics per scenario and window", "",
           "| scenario | onset [s] | window | severity | stick fraction | period [s] | w_bit min..max [rad/s] | "
           "wall [s] |", "|---|---|---|---|---|---|---|---|"]
     for name, mm in m.items():
         for k, w in mm["windows"].items():
-            L.append(f"| {name} | {_f(mm['onset'])} | {k} [{w['t0']:g}, {w['t1']:g}] | {_f(w['severity'])} | "
+            lines.append(f"| {name} | {_f(mm['onset'])} | {k} [{w['t0']:g}, {w['t1']:g}] | {_f(w['severity'])} | "
                      f"{_f(w['stick_fraction'], '.2f')} | {_f(w['period'])} | {_f(w['w_bit_min'], '.2f')}.."
                      f"{_f(w['w_bit_max'], '.2f')} | {walls[name]:.2f} |")
-    L += ["", "Switch-on phase in our limit cycle (0 = breakaway, phase sweep below): " + ", ".join(
+    lines += ["", "Switch-on phase in our limit cycle (0 = breakaway, phase sweep below): " + ", ".join(
         f"{n} {mm['phase_on']:.3f}" for n, mm in m.items() if "phase_on" in mm) + ".",
           "The paper's absolute times land at these phases of our cycle; the triggered scenarios switch on at "
           "the equivalent phases (the speed crossings) whatever the cycle's timing."]
-    L += ["", "Figures: `<scenario>_speed.png`, `<scenario>_torque.png` (the paper's pairs), `phase_sweep.png`.", ""]
+    lines += ["", "Figures: `<scenario>_speed.png`, `<scenario>_torque.png` (the paper's pairs), `phase_sweep.png`.", ""]
     if sweep:
-        L += ["## Phase sweep", "", "| phase | t_on [s] | w_bit [rad/s] | w_td [rad/s] | accel [rad/s2] | "
+        lines += ["## Phase sweep", "", "| phase | t_on [s] | w_bit [rad/s] | w_td [rad/s] | accel [rad/s2] | "
               "level [N m] | severity on | severity after | removed | stays removed |", "|" + "---|" * 10]
         for r in sweep["rows"]:
-            L.append(f"| {r.phase:.3f} | {r.t_on:.3f} | {r.w_bit:.3f} | {r.w_td:.3f} | {r.accel:+.2f} | "
+            lines.append(f"| {r.phase:.3f} | {r.t_on:.3f} | {r.w_bit:.3f} | {r.w_td:.3f} | {r.accel:+.2f} | "
                      f"{r.level:+.2f} | {r.severity_on:.3f} | {r.severity_after:.3f} | {r.removed} | "
                      f"{r.stays_removed} |")
-    L += ["", "## Parameters (`paper` set)", "", parameter_table(), ""]
-    Path(path).write_text("\n".join(L))
+    lines += ["", "## Parameters (`paper` set)", "", parameter_table(), ""]
+    Path(path).write_text("\n".join(lines))
