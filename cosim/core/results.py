@@ -97,33 +97,59 @@ def columns_of(names, rows):
 
 
 class DecimatedBuffer:
-    """At most ``max_points`` rows: every row until it is full, then every 2nd, 4th, ... (whenever it fills up,
-    every other row kept is dropped and the stride doubles), so a one-hour run takes as little memory as a
-    short one. The first row is always kept; the last row seen is kept beside them (``data()`` ends with it)."""
+    """At most ``max_points`` buckets of rows, however long the run (memory stays flat): while it has room each
+    row is a bucket; when full, neighbouring buckets merge pairwise and each new bucket takes twice as many rows.
+    A bucket keeps its first row, and the minimum and maximum of every column over its rows, so a plot of a
+    long run can draw the band each signal swept (``envelope()``) and loses no peak."""
 
-    def __init__(self, max_points=20000):
-        self.max_points = max(4, int(max_points))
+    def __init__(self, max_points=2000):
+        self.max_points = max(4, int(max_points) // 2 * 2)
 
     def open(self, names):
-        self.names, self.rows, self.stride, self.seen, self.last = list(names), [], 1, 0, None
+        self.names, k = list(names), len(names)
+        self.first, self.lo, self.hi = (np.empty((self.max_points, k)) for _ in range(3))
+        self.n, self.stride, self.pending = 0, 1, []
 
     def row(self, values):
-        if self.seen % self.stride == 0:
-            self.rows.append(tuple(values))
-            if len(self.rows) >= self.max_points:
-                self.rows = self.rows[::2]
-                self.stride *= 2
-            self.last = None
-        else:
-            self.last = tuple(values)
-        self.seen += 1
+        if self.stride == 1:
+            self.first[self.n] = self.lo[self.n] = self.hi[self.n] = values
+            self.n += 1
+            if self.n == self.max_points:
+                self._merge()
+            return
+        self.pending.append(values)
+        if len(self.pending) == self.stride:
+            self._flush()
+
+    def _flush(self):
+        a = np.array(self.pending, dtype=float)
+        self.first[self.n], self.lo[self.n], self.hi[self.n] = a[0], a.min(axis=0), a.max(axis=0)
+        self.n += 1
+        self.pending = []
+        if self.n == self.max_points:
+            self._merge()
+
+    def _merge(self):
+        h = self.n // 2
+        self.first[:h] = self.first[:self.n:2]
+        self.lo[:h] = np.minimum(self.lo[:self.n:2], self.lo[1:self.n:2])
+        self.hi[:h] = np.maximum(self.hi[:self.n:2], self.hi[1:self.n:2])
+        self.n, self.stride = h, self.stride * 2
 
     def close(self):
-        pass
+        if self.pending:
+            self._flush()
 
     def data(self):
-        rows = self.rows + ([self.last] if self.last is not None else [])
-        return columns_of(self.names, rows)
+        """{name: array} of each bucket's first row (every row while the run fits)."""
+        return {nm: self.first[:self.n, j].copy() for j, nm in enumerate(self.names)}
+
+    def envelope(self):
+        """(lo, hi): {name: array} of each bucket's minimum and maximum; None while every row is its own bucket."""
+        if self.stride == 1:
+            return None
+        return ({nm: self.lo[:self.n, j].copy() for j, nm in enumerate(self.names)},
+                {nm: self.hi[:self.n, j].copy() for j, nm in enumerate(self.names)})
 
 
 class CsvWriter:

@@ -50,9 +50,20 @@ def on_windows(t, cmd):
     return list(zip(starts, ends))
 
 
-def plot_pair(data, out_prefix, title="", windows=None):
+MAX_LINE_POINTS = 10000  # longer traces are drawn as the band they sweep (1000 bins): a zigzag line of tens of
+BINS = 1000              # thousands of points costs matplotlib's renderer tens of MB, a band a fixed amount
+
+
+def _band(t, lo, hi, bins=BINS):
+    """Per bin of the trace: its first time, minimum and maximum."""
+    starts = np.linspace(0, len(t), bins + 1).astype(int)[:-1]
+    return t[starts], np.minimum.reduceat(lo, starts), np.maximum.reduceat(hi, starts)
+
+
+def plot_pair(data, out_prefix, title="", windows=None, envelope=None):
     """Write ``<out_prefix>_speed.png`` and ``<out_prefix>_torque.png`` (a figure whose signals were not
-    recorded is left out); return the paths written."""
+    recorded is left out); return the paths written. ``envelope``: (lo, hi) dicts like ``data`` holding each
+    sample's minimum and maximum over the rows it stands for (cosim.core.results.DecimatedBuffer)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -72,7 +83,9 @@ def plot_pair(data, out_prefix, title="", windows=None):
         present = []
         for name, label, c in sigs:
             try:
-                present.append((_col(data, name), label, c))
+                y = _col(data, name)
+                lo, hi = (_col(envelope[0], name), _col(envelope[1], name)) if envelope else (y, y)
+                present.append((y, lo, hi, label, c))
             except KeyError:                 # not recorded (a run with its own --record list)
                 pass
         if not present:
@@ -80,8 +93,12 @@ def plot_pair(data, out_prefix, title="", windows=None):
         fig, ax = plt.subplots(figsize=(9, 3.6), dpi=110)
         for a, b in windows:
             ax.axvspan(a, b, color="0.85", lw=0, label="J1 torque on" if (a, b) == windows[0] else None)
-        for y, label, c in present:
-            ax.plot(t, y, color=c, lw=0.9, label=label)
+        for y, lo, hi, label, c in present:
+            if len(t) > MAX_LINE_POINTS or envelope is not None:
+                ax.fill_between(*_band(t, lo, hi), color=c, edgecolor=c, lw=0.6, alpha=0.75,
+                                label=label + " (range per bin)")
+            else:
+                ax.plot(t, y, color=c, lw=0.9, label=label)
         ax.set_xlabel("time [s]")
         ax.set_ylabel(ylabel)
         ax.set_xlim(t[0], t[-1])

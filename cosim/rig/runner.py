@@ -133,9 +133,12 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
     r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
     if plots and r.steps:
         from .plotting import plot_pair
-        d = sinks["plot"].data()
+        buf = sinks["plot"]
+        d = buf.data()
+        env = buf.envelope()
         r.outputs["plots"] = plot_pair(d, stem, title=f"{sc.name} ({system.algorithm}, h = {system.step:g} s): "
-                                                      f"{sc.title}", windows=_windows(d, sc))
+                                                      f"{sc.title}", windows=_windows(env[1] if env else d, sc),
+                                       envelope=env)
     return r, summary
 
 
@@ -145,7 +148,7 @@ def _run_to_files(system, stem, progress, extra=(), keep=False):
     for old in (csv_path, mat_path, Path(f"{stem}_summary.json"), Path(f"{stem}_speed.png"),
                 Path(f"{stem}_torque.png")):
         old.unlink(missing_ok=True)          # an older run's files must not pass for this run's
-    sinks = {"plot": res.DecimatedBuffer()}
+    sinks = {"plot": res.DecimatedBuffer(max_points=20000)}
     if keep:
         sinks["memory"] = res.MemoryWriter()
     bar = _Progress() if progress else None
@@ -171,7 +174,8 @@ def _run_ssp(path, out, step, algorithm, plots, progress, keep):
     if plots and r.steps:
         from .plotting import plot_pair
         try:
-            r.outputs["plots"] = plot_pair(sinks["plot"].data(), stem, title=path.name)
+            r.outputs["plots"] = plot_pair(sinks["plot"].data(), stem, title=path.name,
+                                           envelope=sinks["plot"].envelope())
         except KeyError:
             pass                       # not our rig: no paper figure pair to draw
     return r, summary
