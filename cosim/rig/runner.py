@@ -56,6 +56,8 @@ class ScenarioSummary:
         self.stats = StickSlipStats(self.w_ref, sc.windows)
         self.t_late = min(1.0, stop_time / 2)
         self.max_dev, self.n = 0.0, 0
+        self.j_bit = self.j_td = self.t_end = None       # a run that fails before its first point opens nothing
+        self.buf = []
 
     def open(self, names):
         self.j_bit = next((j for j, k in enumerate(names) if k == "w_bit" or k.endswith(".w_bit")), None)
