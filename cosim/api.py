@@ -43,10 +43,15 @@ def run(what, out=None, plots=False, progress=False, **options) -> Result:
     if isinstance(what, System):
         return _run_system(what, out)
     import tempfile
-    from .rig.runner import run_scenario
+    from .interop.ssp import run_ssp
+    from .rig.runner import is_ssp, run_scenario
     with tempfile.TemporaryDirectory(prefix="drillsim_") as tmp:
-        r, summary = run_scenario(what, out=out or tmp, plots=plots and out is not None, progress=progress,
-                                  log=lambda *a: None, keep=True, **options)
+        if is_ssp(what):
+            r, summary = run_ssp(what, out=out or tmp, plots=plots and out is not None, progress=progress,
+                                 keep=True, **options)
+        else:
+            r, summary = run_scenario(what, out=out or tmp, plots=plots and out is not None, progress=progress,
+                                      log=lambda *a: None, keep=True, **options)
         files = {} if out is None else {k: v for k, v in r.outputs.items() if k != "data"}
         return Result(r.success, r.message, r.outputs["data"], summary, files, r)
 

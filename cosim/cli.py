@@ -86,16 +86,20 @@ def _multiples(specs):
 
 
 def _cmd_run(a):
+    from .interop.ssp import run_ssp
     from .rig.layouts import stability_warning
-    from .rig.runner import run_scenario
+    from .rig.runner import is_ssp, run_scenario
     from .rig.scenario import load
     mult = _multiples(a.multiple)
-    if Path(a.scenario).suffix != ".ssp" and not Path(a.scenario).is_dir():
-        sc = load(a.scenario)
-        if sc.system is None:
-            w = stability_warning(a.layout or sc.layout, a.algorithm or sc.algorithm, a.step or sc.step)
-            if w:
-                print(f"drillsim run: warning: {w}", file=sys.stderr)
+    if is_ssp(a.scenario):
+        r, summary = run_ssp(a.scenario, out=a.out, step=a.step, algorithm=a.algorithm, plots=not a.no_plot)
+        _print_run(r, summary)
+        return 0 if r.success else 1
+    sc = load(a.scenario)
+    if sc.system is None:
+        w = stability_warning(a.layout or sc.layout, a.algorithm or sc.algorithm, a.step or sc.step)
+        if w:
+            print(f"drillsim run: warning: {w}", file=sys.stderr)
     record = [x.strip() for x in a.record.split(",") if x.strip()] if a.record else None
     r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
                               build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult,

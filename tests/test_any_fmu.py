@@ -37,11 +37,10 @@ def test_c_fmu_is_valid(c_fmu):
     assert validate_fmu(str(c_fmu)) == []
 
 
-def test_c_fmu_in_a_loop_with_our_pi(c_fmu):
+def test_c_fmu_in_a_loop_with_our_pi(c_fmu, fmus):
     """pi: y = kp (u_s - u_m) with ki = 0 and kp = 2; integ: x' = y. Closed loop x' = 2 (1 - x): x = 1 - e^{-2t}
     (explicit Euler per step of 1 ms in Gauss-Seidel order: x_{k+1} = x_k + h 2 (1 - x_k))."""
-    from fmu_build.build import build
-    pi = build("SpeedController", c_fmu.parent)
+    pi = fmus["SpeedController"]
     s = System({"integ": Component("integ", c_fmu), "pi": Component("pi", pi, 1, {"kp": 2.0, "ki": 0.0})},
                [Connection("pi.y", "integ.u"), Connection("integ.y", "pi.u_m")],
                [Signal("pi.u_s", "constant", {"value": 1.0})], [], ["integ.y", "pi.y"],

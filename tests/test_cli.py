@@ -3,18 +3,29 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 
 DRILLSIM = [sys.executable, "-c", "from cosim.cli import entry; entry()"]
+
+
+@pytest.fixture(autouse=True)
+def _fmus_of_the_test_run(fmudir, monkeypatch):
+    """The commands find our FMUs in the test run's build (``$DRILLSIM_FMU_DIR``), not in the checkout's."""
+    monkeypatch.setenv("DRILLSIM_FMU_DIR", str(fmudir))
 
 
 def drillsim(*args, cwd=None):
     return subprocess.run(DRILLSIM + list(args), capture_output=True, text=True, cwd=cwd, timeout=600)
 
 
-def test_list_shows_scenarios_and_fmus():
+def test_list_shows_scenarios_and_fmus(fmudir):
+    from fmu_build.build import FMU_NAMES
     r = drillsim("list")
     assert r.returncode == 0
     assert "bit_torque_15s" in r.stdout and "DrillingRig" in r.stdout
+    assert str(fmudir) in r.stdout
+    for n in FMU_NAMES:
+        assert any(line.split() == [n, "built"] for line in r.stdout.splitlines()), (n, r.stdout)
 
 
 def test_unknown_scenario_is_a_clear_error():
@@ -28,6 +39,7 @@ def test_bad_multiple_is_a_clear_error():
     assert r.returncode == 2 and "INSTANCE=M" in r.stderr
 
 
+@pytest.mark.slow
 def test_run_then_plot_without_rerunning(tmp_path):
     r = drillsim("run", "bit_torque_14s", "--out", str(tmp_path), "--no-plot")
     assert r.returncode == 0, r.stderr
@@ -47,6 +59,7 @@ def test_failing_run_exits_nonzero_with_the_reason(tmp_path):
     assert r.returncode == 2 and "J_bit must be > 0" in r.stderr
 
 
+@pytest.mark.slow
 def test_unstable_layout_and_divergence_are_flagged(tmp_path):
     """The coupling study's limits are known: a step beyond them is warned about before the run, and a run
     whose top drive leaves its set-point is flagged as diverged in the summary and on stderr."""
@@ -59,6 +72,7 @@ def test_unstable_layout_and_divergence_are_flagged(tmp_path):
     assert json.loads((tmp_path / "ok" / "baseline_summary.json").read_text())["diverged"] is False
 
 
+@pytest.mark.slow
 def test_own_record_list_and_output_interval(tmp_path):
     r = drillsim("run", "baseline", "--out", str(tmp_path), "--output-interval", "0.05",
                  "--record", "rig.w_bit, rig.w_td")

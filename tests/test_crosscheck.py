@@ -9,9 +9,7 @@ from cosim.interop.crosscheck import CASES, simulate_case, write_crosscheck
 
 
 @pytest.fixture(scope="module")
-def folders(tmp_path_factory):
-    from fmu_build.build import build_all
-    fmus = {p.stem: p for p in build_all(tmp_path_factory.mktemp("fmus"))}
+def folders(fmus, tmp_path_factory):
     return {d.name: d for d in write_crosscheck(tmp_path_factory.mktemp("xc"), fmus)}
 
 

@@ -2,7 +2,18 @@
 import importlib.util
 from pathlib import Path
 
+import pytest
+
 EX = Path(__file__).parents[1] / "examples"
+
+
+@pytest.fixture(autouse=True)
+def _fmus_of_the_test_run(fmudir, monkeypatch):
+    """The examples find our FMUs in the test run's build, not in the checkout's: in this process through the
+    build folder the runner reads, in a subprocess through ``$DRILLSIM_FMU_DIR``."""
+    import cosim.rig.fmus
+    monkeypatch.setattr(cosim.rig.fmus, "BUILD_DIR", fmudir)
+    monkeypatch.setenv("DRILLSIM_FMU_DIR", str(fmudir))
 
 
 def _load(name):
@@ -12,6 +23,7 @@ def _load(name):
     return mod
 
 
+@pytest.mark.slow
 def test_paper_scenario_example(tmp_path):
     r = _load("paper_scenario").run(out=tmp_path)
     s = r.summary
@@ -31,6 +43,7 @@ def test_own_system_example():
     assert d["rig.w_bit"].max() > 0.2               # the bit broke away
 
 
+@pytest.mark.slow
 def test_examples_run_as_scripts_and_exit_normally(tmp_path):
     """As a user runs them: `python examples/x.py`, ending with the interpreter's normal teardown."""
     import subprocess

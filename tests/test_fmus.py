@@ -18,12 +18,6 @@ from fmu_build.physics import metrics
 from fmu_build.physics.controllers import bit_motor_voltage
 
 
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    from fmu_build.build import build_all
-    return {p.stem: p for p in build_all(tmp_path_factory.mktemp("fmus"))}
-
-
 def start(inst, **values):
     inst.call("setupExperiment", inst.fmu.setupExperiment, startTime=0.0)
     inst.call("enterInitializationMode", inst.fmu.enterInitializationMode)
@@ -245,6 +239,7 @@ def _rig_input(sc):
                     dtype=[("time", float), (name, float)])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["baseline", "bit_torque_15s", "bit_torque_accelerating", "baseline_ideal"])
 def test_drilling_rig_alone_matches_reference(fmus, name):
     sc = load(name)
@@ -283,6 +278,7 @@ def _component_run(fmus, H, T):
     return np.arange(n + 1) * H, wb, wt
 
 
+@pytest.mark.slow
 def test_component_system_converges_to_the_reference(fmus, paper):
     from fmu_build.physics.reference import reference_simulate
     tq = np.round(np.arange(0, 10.0 + 1e-9, 1e-3) * 1e3) / 1e3
@@ -484,6 +480,7 @@ print("done", flush=True)
 '''
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(__import__("shutil").which("valgrind") is None,
                     reason="valgrind is not installed: the exit-time use-after-free check needs it")
 def test_no_use_after_free_at_exit_under_valgrind(fmus, tmp_path):

@@ -32,9 +32,8 @@ def _tbb_dir():
     return d
 
 
-def test_drilling_rig_in_ecos_cli(tmp_path):
-    from fmu_build.build import build
-    fmu = build("DrillingRig", tmp_path)
+def test_drilling_rig_in_ecos_cli(fmus, tmp_path):
+    fmu = fmus["DrillingRig"]
     env = dict(os.environ)
     env.update(host_env(extra_ld_paths=[_tbb_dir()]))
     run = subprocess.run([str(_ecos()), "simulate", "--path", str(fmu), "--stopTime", "12", "--stepSize", "0.001",
@@ -65,13 +64,12 @@ def _c_host(tmp_path):
     return exe
 
 
-def test_plain_c_host_without_and_with_libpython(tmp_path):
+def test_plain_c_host_without_and_with_libpython(fmus, tmp_path):
     """A plain C host: without libpython in the process the FMU refuses to instantiate and says what is
     missing (instead of a crash); with the environment of ``drillsim host-env`` it initializes and steps."""
     import zipfile
     from fmpy import read_model_description
-    from fmu_build.build import build
-    fmu = build("DCMotor", tmp_path)
+    fmu = fmus["DCMotor"]
     d = tmp_path / "DCMotor"
     zipfile.ZipFile(fmu).extractall(d)
     guid = read_model_description(str(fmu)).guid

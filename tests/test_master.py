@@ -15,14 +15,7 @@ from cosim.core.system import Component, Connection, Event, Signal, System, Syst
 from cosim.studies.validate import validate_all
 
 
-@pytest.fixture(scope="module")
-def fmudir(tmp_path_factory):
-    from fmu_build.build import build_all
-    d = tmp_path_factory.mktemp("fmus")
-    build_all(d)
-    return d
-
-
+@pytest.mark.slow
 def test_validate_every_reference_scenario_through_the_master(fmudir, tmp_path):
     """What CI proves on every change: the FMUs, run by the master, still give the reference traces."""
     rep = validate_all(tmp_path, fmudir, log=lambda *a: None)
@@ -155,6 +148,7 @@ def test_interrupt_writes_results_so_far(fmudir, tmp_path):
     assert d["time"].size == r.steps + 1          # every step up to the interrupt recorded (output = step)
 
 
+@pytest.mark.slow
 def test_run_scenario_writes_csv_mat_summary_plots(fmudir, tmp_path):
     from fmpy.util import read_csv as fmpy_read_csv
     r, summary = run_scenario("bit_torque_15s", out=tmp_path, build_dir=fmudir, log=lambda *a: None,

@@ -4,6 +4,8 @@ import pytest
 from cosim.studies.paper import report
 from cosim.rig.scenario import list_scenarios
 
+pytestmark = pytest.mark.slow      # the report runs every scenario, the phase sweep and the sensitivity study
+
 
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
@@ -12,20 +14,37 @@ def study(tmp_path_factory):
     return out, {c.id: c for c in C}, m, sweep
 
 
-REPRODUCED = ["onset", "15s", "14s", "literal", "accelerating", "decelerating-returns", "ideal-source", "karnopp",
-              "sweep-sign", "sweep-gap", "sweep-return", "fragility"]
+# claim id -> the outcome we expect (``holds``): any change of a claim's outcome, either way, fails a test.
+EXPECTED = {
+    "onset": True,
+    "15s": True,
+    "14s": True,
+    "13.25s": False,     # "better from 13.25 s than from 15 s": in our cycle the two transients are within 2 %
+    "literal": True,
+    "accelerating": True,
+    "decelerating-returns": True,
+    "ideal-source": True,
+    "karnopp": True,
+    "sweep-sign": True,
+    "sweep-gap": True,
+    "sweep-return": True,
+    "fragility": True,
+}
 
 
-@pytest.mark.parametrize("cid", REPRODUCED)
-def test_claim_holds(study, cid):
+def test_claim_ids_are_the_expected_ones(study):
     _, C, _, _ = study
-    assert C[cid].holds, f"{cid}: {C[cid].claim}: {C[cid].ours}"
+    assert set(C) == set(EXPECTED)
 
 
-def test_unreproduced_claim_is_reported_with_reason(study):
+@pytest.mark.parametrize("cid", sorted(EXPECTED))
+def test_claim_has_its_expected_outcome(study, cid):
     _, C, _, _ = study
-    c = C["13.25s"]
-    assert c.holds or c.note, "a claim that does not hold must say why"
+    assert cid in C, f"the report has no claim {cid!r} (claims: {sorted(C)})"
+    c = C[cid]
+    assert bool(c.holds) is EXPECTED[cid], f"{cid}: holds {c.holds}, expected {EXPECTED[cid]}: {c.claim}: {c.ours}"
+    if not EXPECTED[cid]:
+        assert c.note, f"{cid}: a claim that does not hold must say why"
 
 
 def test_numbers_in_range(study):

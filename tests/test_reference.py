@@ -29,6 +29,7 @@ def test_every_reference_scenario_has_a_trace():
         assert c["max_abs_diff_before_onset"]["w_bit"] < 1e-8
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", reference_scenarios())
 def test_fast_stepper_matches_reference(name):
     sc = load(name)
@@ -38,6 +39,7 @@ def test_fast_stepper_matches_reference(name):
     assert not failures, f"{name}: " + "; ".join(map(str, failures))
 
 
+@pytest.mark.slow
 def test_compare_catches_a_coarse_step():
     """The comparison is not toothless: a 5 ms internal step in the ideal-source baseline fails it."""
     sc = load("baseline_ideal")
@@ -47,6 +49,7 @@ def test_compare_catches_a_coarse_step():
     assert any("breakaway" in f.what or "period" in f.what for f in failures)
 
 
+@pytest.mark.slow
 def test_stored_trace_is_what_the_reference_solver_gives():
     """Regenerating (here on a shorter span) reproduces the stored trace: the traces are not stale."""
     sig, _ = reference_for("baseline")
@@ -55,6 +58,7 @@ def test_stored_trace_is_what_the_reference_solver_gives():
         np.testing.assert_allclose(sig[s], ref[s], rtol=1e-7, atol=1e-7, err_msg=f"{s} differs from the stored trace")
 
 
+@pytest.mark.slow
 def test_fast_stepper_second_order_in_slip():
     """Halving the internal step cuts the onset and period error vs the reference by about 4x (2nd order)."""
     sc = load("baseline")
@@ -67,7 +71,56 @@ def test_fast_stepper_second_order_in_slip():
     assert errs[1] < errs[0] / 2.5, errs
 
 
+def _tolerance_lines(path):
+    """(table, key) -> the text of the line that sets it, in the tolerances file (top-level keys: table "")."""
+    import re
+    table, lines = "", {}
+    for line in Path(path).read_text().splitlines():
+        s = line.strip()
+        head = re.fullmatch(r"\[([\w.]+)\]\s*(#.*)?", s)
+        if head:
+            table = head.group(1)
+        elif s and not s.startswith("#"):
+            key = re.match(r"([\w-]+)\s*=", s)
+            assert key, f"unexpected line in the tolerances file: {line!r}"
+            lines[table, key.group(1)] = line
+    return lines
+
+
+def _comment_reason(line):
+    """The reason written after a scalar tolerance: ``value  # unit: reason``; '' when there is none."""
+    import re
+    if "#" not in line:
+        return ""
+    m = re.fullmatch(r"\s*[^:]*?:\s*(.*)", line.split("#", 1)[1])       # strip the unit before the first ':'
+    return m.group(1).strip() if m else ""
+
+
 def test_tolerances_have_reasons():
+    """Every entry of every table of tolerances.toml (and each top-level one) says why it is what it is: an
+    inline table by its ``reason``, a number by its comment ``# unit: reason``."""
+    from cosim.rig.compare import TOLERANCES
     tol = load_tolerances()
-    for name, c in tol["pointwise"].items():
-        assert c["reason"], name
+    lines = _tolerance_lines(TOLERANCES)
+    entries, missing = [], []
+
+    def walk(table, d):
+        for key, v in d.items():
+            where = f"{table}.{key}" if table else key
+            if isinstance(v, dict) and (table, key) not in lines:      # a [table] of its own: its entries
+                walk(where, v)
+                continue
+            assert (table, key) in lines, f"{where}: not found on a line of its own in {TOLERANCES}"
+            entries.append(where)
+            if isinstance(v, dict):
+                reason = v.get("reason")
+                ok = isinstance(reason, str) and len(reason.split()) >= 3
+            else:
+                reason = _comment_reason(lines[table, key])
+                ok = len(reason.split()) >= 3 and any(c.isalpha() for c in reason)
+            if not ok:
+                missing.append(f"{where} (reason: {reason!r})")
+
+    walk("", tol)
+    assert set(tol) >= {"pointwise", "features", "band"} and len(entries) >= 15, entries
+    assert not missing, "tolerances without a reason: " + "; ".join(missing)

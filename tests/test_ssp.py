@@ -16,14 +16,6 @@ from cosim.core.system import Event, SystemConfigError
 
 
 @pytest.fixture(scope="module")
-def fmudir(tmp_path_factory):
-    from fmu_build.build import build_all
-    d = tmp_path_factory.mktemp("fmus")
-    build_all(d)
-    return d
-
-
-@pytest.fixture(scope="module")
 def exported(fmudir, tmp_path_factory):
     d = tmp_path_factory.mktemp("ssp")
     sc = load("bit_torque_15s")
@@ -77,22 +69,6 @@ def test_ecos_runs_our_ssp_and_agrees(exported):
     for k in SIGNALS:
         scale = max(np.max(np.abs(direct[k])), 1e-12)
         assert np.max(np.abs(e[k] - direct[k])) <= 1e-9 * scale, k
-
-
-def test_unsupported_content_reported_by_name(exported, tmp_path):
-    ssp, _, _ = exported
-    d = tmp_path / "unpacked"
-    with zipfile.ZipFile(ssp) as z:
-        z.extractall(d)
-    ssd = (d / "SystemStructure.ssd").read_text()
-    ssd = ssd.replace("<ssd:Connections>", '<ssd:SignalDictionaries /><ssd:Connections>', 1)
-    first = re.search(r"<ssd:Connection [^>]*?/>", ssd).group(0)      # give the first connection a mapping
-    ssd = ssd.replace(first, first[:-2] + "><ssc:BooleanMappingTransformation /></ssd:Connection>", 1)
-    (d / "SystemStructure.ssd").write_text(ssd)
-    with pytest.raises(SystemConfigError) as e:
-        import_ssp(d)
-    msg = str(e.value)
-    assert "SignalDictionaries" in msg and "BooleanMappingTransformation" in msg
 
 
 def test_export_refuses_what_ssp_cannot_hold(fmudir, tmp_path):

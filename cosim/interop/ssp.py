@@ -21,7 +21,7 @@ from fmpy import read_model_description
 
 from ..core.system import Component, Connection, Signal, System, SystemConfigError
 
-__all__ = ["export_ssp", "import_ssp", "SUPPORTED"]
+__all__ = ["export_ssp", "import_ssp", "run_ssp", "schema_problems", "SUPPORTED"]
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -316,3 +316,26 @@ def _input_signals(instances):
         for k in [k for k in inst.parameters if causality.get(k) == "input"]:
             sigs.append(Signal(f"{n}.{k}", "constant", {"value": inst.parameters.pop(k)}))
     return sigs
+
+
+def run_ssp(path, out="out", step=None, algorithm=None, plots=True, progress=True, keep=False):
+    """``drillsim run <file.ssp | folder>``: import, run through the master, write <out>/<name>.csv, .mat,
+    _summary.json and (for our rig's signals) the PNG pair. Returns (RunResult, summary)."""
+    from ..core.results import write_summary
+    from ..rig.runner import run_summary, run_to_files
+    path = Path(path)
+    system = import_ssp(path, step=step)
+    if algorithm:
+        system.algorithm = algorithm
+    stem = Path(out) / path.stem
+    r, sinks = run_to_files(system, stem, progress, keep=keep)
+    summary = run_summary(r, system, {"ssp": str(path)})
+    r.outputs["summary"] = write_summary(Path(f"{stem}_summary.json"), summary)
+    if plots and r.steps:
+        from ..rig.plotting import plot_pair
+        try:
+            r.outputs["plots"] = plot_pair(sinks["plot"].data(), stem, title=path.name,
+                                           envelope=sinks["plot"].envelope())
+        except KeyError:
+            pass                       # not our rig: no paper figure pair to draw
+    return r, summary

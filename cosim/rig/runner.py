@@ -19,7 +19,13 @@ from .fmus import ensure_fmus, fmu_path
 from .layouts import system_from_scenario
 from .scenario import Scenario, load
 
-__all__ = ["run_scenario", "system_for", "ScenarioSummary", "timing"]
+__all__ = ["run_scenario", "system_for", "ScenarioSummary", "timing", "run_to_files", "run_summary", "is_ssp"]
+
+
+def is_ssp(path) -> bool:
+    """An SSP archive (.ssp) or an unpacked SSP folder (with SystemStructure.ssd)?"""
+    p = Path(str(path))
+    return p.suffix == ".ssp" or (p.is_dir() and (p / "SystemStructure.ssd").exists())
 
 
 def timing(r: RunResult, start_time):
@@ -97,7 +103,7 @@ class ScenarioSummary:
         return out
 
 
-def _summary(r: RunResult, system, head: dict):
+def run_summary(r: RunResult, system, head: dict):
     return {**head, "success": r.success, "message": r.message, "t_end": r.t_end, "steps": r.steps,
             "wall_s": round(r.wall_s, 3), **timing(r, system.start_time),
             "algorithm": system.algorithm, "step": system.step,
@@ -111,13 +117,10 @@ def _summary(r: RunResult, system, head: dict):
 def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None, build_dir=None,
                  plots=True, log=print, progress=True, step_multiples=None, output_interval=None, record=None,
                  keep=False, stop_time=None):
-    """Run a scenario (or an SSP archive / unpacked SSP folder) through the master; write <out>/<name>.csv,
+    """Run a scenario through the master; write <out>/<name>.csv,
     .mat, _summary.json and the PNG pair. ``output_interval`` [s] (a whole multiple of the step) and ``record``
     (``instance.variable`` names) replace the scenario's, and so does ``stop_time`` [s]. ``keep``: also keep every recorded row in memory
     (``r.outputs["data"]``, a numpy structured array). Returns (RunResult, summary dict)."""
-    p = Path(str(name_or_path))
-    if p.suffix == ".ssp" or (p.is_dir() and (p / "SystemStructure.ssd").exists()):
-        return _run_ssp(p, out, step, algorithm, plots, progress, keep)
     sc = load(name_or_path)
     if sc.system is None:
         ensure_fmus(build_dir, log)
@@ -130,8 +133,8 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
         system.record = list(record)
     stem = Path(out) / sc.name
     summary_sink = ScenarioSummary(sc, system.stop_time)
-    r, sinks = _run_to_files(system, stem, progress, [summary_sink], keep)
-    summary = {**_summary(r, system, {"scenario": sc.name}), **summary_sink.metrics()}
+    r, sinks = run_to_files(system, stem, progress, [summary_sink], keep)
+    summary = {**run_summary(r, system, {"scenario": sc.name}), **summary_sink.metrics()}
     r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
     if plots and r.steps:
         from .plotting import plot_pair
@@ -144,7 +147,7 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
     return r, summary
 
 
-def _run_to_files(system, stem, progress, extra=(), keep=False):
+def run_to_files(system, stem, progress, extra=(), keep=False):
     """Run with the CSV and MAT writers, a plot buffer (and every row in memory with ``keep``)."""
     csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")
     for old in (csv_path, mat_path, Path(f"{stem}_summary.json"), Path(f"{stem}_speed.png"),
@@ -162,25 +165,6 @@ def _run_to_files(system, stem, progress, extra=(), keep=False):
     if keep:
         r.outputs["data"] = sinks["memory"].array()
     return r, sinks
-
-
-def _run_ssp(path, out, step, algorithm, plots, progress, keep):
-    from ..interop.ssp import import_ssp
-    system = import_ssp(path, step=step)
-    if algorithm:
-        system.algorithm = algorithm
-    stem = Path(out) / path.stem
-    r, sinks = _run_to_files(system, stem, progress, keep=keep)
-    summary = _summary(r, system, {"ssp": str(path)})
-    r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
-    if plots and r.steps:
-        from .plotting import plot_pair
-        try:
-            r.outputs["plots"] = plot_pair(sinks["plot"].data(), stem, title=path.name,
-                                           envelope=sinks["plot"].envelope())
-        except KeyError:
-            pass                       # not our rig: no paper figure pair to draw
-    return r, summary
 
 
 def _windows(d, sc):
