@@ -190,9 +190,9 @@ def main():
             ("ecos (ecospy, in-process)", ecos),
             ("drillsim, ramped set-point", ours_ramp), ("raw ctypes, ramped set-point", plain_fmpy_ramp)]
     res = {}
-    # each tool in its own process: a tool that crashes (libcosim segfaults on pythonfmu FMUs in-process,
-    # see below) must not take the others with it; the tools take turns over --rounds rounds and each keeps its
-    # best, so a slow spell of this shared VM hits them alike
+    # each tool in its own process: a tool that crashes (libcosim on a second execution in one process with
+    # pythonfmu FMUs) must not take the others with it; the tools take turns over --rounds rounds and each keeps
+    # its best, so a slow spell of a shared machine hits them alike
     for rnd in range(a.rounds):
         for name, f in rows:
             r = _in_subprocess(f.__name__ if name != "raw ctypes loop (floor)" else "raw", d, n)

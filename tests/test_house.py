@@ -136,3 +136,16 @@ def test_schema_valid_but_unsupported_content_named(fmudir, tmp_path):
     msg = str(e.value)
     assert "SSP 1.0 schema" not in msg, msg
     assert "SignalDictionaries" in msg and "BooleanMappingTransformation" in msg
+
+
+def test_an_output_without_dependencies_depends_on_every_input():
+    """FMI 2.0: an output listed without a dependencies attribute depends on all inputs (it used to crash the
+    master with 'NoneType' object is not iterable)."""
+    from types import SimpleNamespace as NS
+    from cosim.core.plan import _direct_inputs, _has_feedthrough
+    md = NS(modelVariables=[NS(name="u1", causality="input"), NS(name="u2", causality="input"),
+                            NS(name="y", causality="output")], outputs=[NS(dependencies=None)])
+    info = NS(md=md)
+    assert _direct_inputs(info) == {"u1", "u2"} and _has_feedthrough(info)
+    md.outputs = [NS(dependencies=[])]
+    assert _direct_inputs(info) == set() and not _has_feedthrough(info)

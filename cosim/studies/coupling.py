@@ -18,6 +18,7 @@ import numpy as np
 from fmu_build.physics import metrics
 
 from ..core.master import run
+from ..core.system import ALGORITHMS
 from ..core.results import MemoryWriter, read_csv
 from ..rig.compare import REFERENCE_DIR
 from ..rig.fmus import ensure_fmus
@@ -57,7 +58,7 @@ def _one(sc, layout, alg, h, build_dir, ref, t_end):
 
 
 def coupling_study(out="docs", build_dir=None, steps=STEPS, layouts=tuple(LAYOUTS),
-                   algorithms=("jacobi", "gauss-seidel"), t_end=20.0, log=print, limits=COUPLING_LIMITS):
+                   algorithms=ALGORITHMS, t_end=20.0, log=print, limits=COUPLING_LIMITS):
     """Run every layout x algorithm x step; write ``out``/coupling.md and .png, and the largest stable step of
     each layout and algorithm to ``limits`` (what ``drillsim run`` warns from)."""
     ensure_fmus(build_dir, log)
