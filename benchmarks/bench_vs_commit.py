@@ -103,6 +103,7 @@ def main():
     ap.add_argument("other", help="a checkout of the commit to compare with")
     ap.add_argument("--rounds", type=int, default=5)
     ap.add_argument("--hour", action="store_true")
+    ap.add_argument("--only", default=None, help="run only the cases whose name contains this text")
     a = ap.parse_args()
     trees = {"this tree": HERE, "other": Path(a.other).resolve()}
     tmp = Path(tempfile.mkdtemp(prefix="drillsim_bench_"))
@@ -113,6 +114,8 @@ def main():
              "2-FMU loop, ramped set-point [us/step]": (_LOOP, {"ramp": True}),
              "bit_torque_15s, 10 ms [s wall]": (_PAPER, {"h": 1e-2}),
              "bit_torque_15s, 1 ms, recorded every 10 ms [s wall]": (_PAPER, {"h": 1e-3})}
+    if a.only:
+        cases = {c: v for c, v in cases.items() if a.only in c}
     best = {(c, k): [] for c in cases for k in trees}
     for rnd in range(a.rounds):
         for c, (body, kw) in cases.items():

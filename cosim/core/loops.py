@@ -61,7 +61,7 @@ def gauss_seidel_loop(x):
     """In order, each instance takes the newest outputs of those before it (at t + h); time events at t + h act
     before the outputs at t + h are refreshed; then the feedthrough instances that need it refresh their
     outputs from the inputs at t + h."""
-    plan, seq, set_inputs, get_outputs, step = x.plan, x.plan.slots, x.set_inputs, x.get_outputs, x.do_step
+    plan, seq, set_inputs, get_outputs = x.plan, x.plan.slots, x.set_inputs, x.get_outputs
     t0, h, every, progress, record, tick = plan.t0, plan.h, plan.every, x.progress, x.record, x.tick
     pending = bool(plan.events)
     done = 0
@@ -71,7 +71,9 @@ def gauss_seidel_loop(x):
             for sl in seq:
                 if k % sl.m == 0:
                     set_inputs(sl, t)
-                    step(sl, t)
+                    st = sl.c_step(sl.comp, t, sl.m * h, 1)
+                    if st > 1:
+                        raise CallFailed(sl, "fmi2DoStep", st)
                 if (k + 1) % sl.m == 0:       # a slow instance's outputs appear at the end of its step
                     get_outputs(sl)
             hit = pending and x.apply_events(k + 1)
@@ -93,7 +95,7 @@ def jacobi_loop(x):
     """All due instances step from the outputs at t (their inputs were set at the last point); then the inputs
     for the next step: first the feedthrough instances in order (their outputs at t + h follow), then the
     others, which see those refreshed outputs."""
-    plan, seq, set_inputs, get_outputs, step = x.plan, x.plan.slots, x.set_inputs, x.get_outputs, x.do_step
+    plan, seq, set_inputs, get_outputs = x.plan, x.plan.slots, x.set_inputs, x.get_outputs
     t0, h, every, progress, record, tick = plan.t0, plan.h, plan.every, x.progress, x.record, x.tick
     done = 0
     try:
@@ -101,7 +103,9 @@ def jacobi_loop(x):
             t, t1 = t0 + k * h, t0 + (k + 1) * h
             for sl in seq:
                 if k % sl.m == 0:
-                    step(sl, t)
+                    st = sl.c_step(sl.comp, t, sl.m * h, 1)
+                    if st > 1:
+                        raise CallFailed(sl, "fmi2DoStep", st)
             for sl in seq:
                 if (k + 1) % sl.m == 0:
                     get_outputs(sl)

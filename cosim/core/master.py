@@ -56,7 +56,7 @@ class Execution:
             new = sl.pick(self.values)
         else:
             values = self.values
-            new = tuple(sl.in_fac[j] * (s.value(t) if s is not None else values[sl.in_src[j]]) + sl.in_off[j]
+            new = tuple(sl.in_fac[j] * (s(t) if s is not None else values[sl.in_src[j]]) + sl.in_off[j]
                         for j, s in enumerate(sl.in_sig))
         if new == sl.last:
             return

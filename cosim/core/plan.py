@@ -80,7 +80,7 @@ class Slot:
     in_src: list = field(default_factory=list)      # value-store position, or None for a signal
     in_fac: list = field(default_factory=list)
     in_off: list = field(default_factory=list)
-    in_sig: list = field(default_factory=list)      # Signal, or None for a connection
+    in_sig: list = field(default_factory=list)      # a signal's value(t), or None for a connection
     out_vr: list = field(default_factory=list)      # connected Real outputs: read after every step
     out_start: int = 0
     out_end: int = 0
@@ -158,7 +158,7 @@ def compile_plan(system: System, infos: dict) -> Plan:
     for s in system.signals:
         if s.kind != "constant":
             b, bv = s.dst.split(".", 1)
-            _add_input(by_name[b], infos[b].var(bv).valueReference, None, 1.0, 0.0, s)
+            _add_input(by_name[b], infos[b].var(bv).valueReference, None, 1.0, 0.0, s.function())
     h, t0 = system.step, system.start_time
     events = [(int(round((e.time - t0) / h)), e) for e in sorted(system.events, key=lambda e: e.time)]
     _mark_gs_refresh(system, slots)

@@ -69,26 +69,37 @@ class Connection:
     offset: float = 0.0
 
 
-def _step(a, t):
-    return a["after"] if t >= a["time"] - 1e-12 else a["before"]
+def _constant(a):
+    value = a["value"]
+    return lambda t: value
 
 
-def _ramp(a, t):
-    t0, t1 = a["t0"], a["t1"]
-    if t <= t0:
-        return a["v0"]
-    if t >= t1:
-        return a["v1"]
-    return a["v0"] + (a["v1"] - a["v0"]) * (t - t0) / (t1 - t0)
+def _step(a):
+    time, before, after = a["time"] - 1e-12, a["before"], a["after"]
+    return lambda t: after if t >= time else before
 
 
-def _table(a, t):
-    return float(np.interp(t, a["_t"], a["_v"]))
+def _ramp(a):
+    t0, t1, v0, v1 = a["t0"], a["t1"], a["v0"], a["v1"]
+
+    def ramp(t):
+        if t <= t0:
+            return v0
+        if t >= t1:
+            return v1
+        return v0 + (v1 - v0) * (t - t0) / (t1 - t0)
+    return ramp
 
 
-# signal kind -> (its arguments, value(args, t)); the table kind's file is read when the system is parsed
+def _table(a):
+    tt, vv = a["_t"], a["_v"]
+    return lambda t: float(np.interp(t, tt, vv))
+
+
+# signal kind -> (its arguments, make(args) -> value(t)); the table kind's file is read when the system is parsed.
+# The master calls value(t) every step for a time-varying input, so each kind compiles to one closure.
 SIGNAL_KINDS = {
-    "constant": (("value",), lambda a, t: a["value"]),
+    "constant": (("value",), _constant),
     "step": (("time", "before", "after"), _step),
     "ramp": (("t0", "t1", "v0", "v1"), _ramp),
     "table": (("file", "column"), _table),
@@ -101,8 +112,12 @@ class Signal:
     kind: str         # a key of SIGNAL_KINDS
     args: dict = field(default_factory=dict)
 
+    def function(self):
+        """value(t) for this signal, as one closure."""
+        return SIGNAL_KINDS[self.kind][1](self.args)
+
     def value(self, t):
-        return SIGNAL_KINDS[self.kind][1](self.args, t)
+        return self.function()(t)
 
 
 @dataclass
