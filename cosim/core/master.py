@@ -65,11 +65,6 @@ class Execution:
         if st > 1:
             raise CallFailed(sl, "fmi2SetReal", st)
 
-    def do_step(self, sl, t):
-        st = sl.c_step(sl.comp, t, sl.m * self.plan.h, 1)
-        if st > 1:
-            raise CallFailed(sl, "fmi2DoStep", st)
-
     def get_outputs(self, sl):
         """The outputs other instances read (after every step)."""
         if sl.n_out:

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 from fmu_build.physics.friction import FRICTION_LAWS, is_stuck
 from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD, Stepper
-from fmu_build.physics.params import (FRICTION_PARAMETERS, PARAMETER_SETS, ParameterError, STRING_PARAMETERS,
-                                      unit_of)
+from fmu_build.physics.params import FRICTION_PARAMETERS, PARAMETER_SETS, ParameterError, unit_of
 from fmu_build.slaves.base import SlaveBase, Var
 
 __all__ = ["PAPER", "plant_parameters", "PlantSlave"]
