@@ -12,13 +12,16 @@ import ctypes
 import shutil
 import tempfile
 from dataclasses import dataclass, field
+import math
 from pathlib import Path
+
+import numpy as np
 
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
-__all__ = ["FmuInfo", "Instance", "FmuError", "load_fmu", "STATUS"]
+__all__ = ["FmuInfo", "Instance", "FmuError", "load_fmu", "STATUS", "typed_value"]
 
 STATUS = ["ok", "warning", "discard", "error", "fatal", "pending"]
 _CACHE: dict = {}
@@ -57,6 +60,48 @@ class FmuInfo:
             return self.variables[name]
         except KeyError:
             raise KeyError(f"FMU {self.name} has no variable {name!r}; valid: {sorted(self.variables)}") from None
+
+
+def _items(var):
+    t = getattr(var, "declaredType", None)
+    return {it.name: int(it.value) for it in (getattr(t, "items", None) or [])}
+
+
+def typed_value(var, value):
+    """``value`` as the type of ``var`` (a ScalarVariable), or raise ValueError naming the rule. Nothing is
+    converted that would change it: an Integer takes a whole number (2 or 2.0, never 2.7), a Boolean true or
+    false (not 1 or "yes"), a String text, an Enumeration one of its items' values or names, a Real any number
+    (not a Boolean); Real and Integer values must lie within the variable's declared min and max."""
+    t, what = var.type, f"{var.name} ({var.type})"
+    if t == "String":
+        if not isinstance(value, str):
+            raise ValueError(f"{what} takes a text, got {value!r}")
+        return value
+    if t == "Boolean":
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{what} takes true or false, got {value!r}")
+        return bool(value)
+    if t == "Enumeration" and isinstance(value, str):
+        items = _items(var)
+        if value not in items:
+            raise ValueError(f"{what} takes one of {sorted(items)} (or their values), got {value!r}")
+        return items[value]
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{what} takes a number, got {value!r}")
+    if t in ("Integer", "Enumeration"):
+        if not (math.isfinite(value) and float(value).is_integer()):
+            raise ValueError(f"{what} takes a whole number, got {value!r}")
+        value = int(value)
+        items = _items(var) if t == "Enumeration" else {}
+        if items and value not in items.values():
+            raise ValueError(f"{what} takes one of the values {sorted(items.values())} ({', '.join(items)}), "
+                             f"got {value}")
+    else:
+        value = float(value)
+    lo, hi = (None if x is None else float(x) for x in (var.min, var.max))
+    if (lo is not None and value < lo) or (hi is not None and value > hi):
+        raise ValueError(f"{what} must lie in [{var.min}, {var.max}], got {value!r}")
+    return value
 
 
 def load_fmu(path) -> FmuInfo:
@@ -144,22 +189,22 @@ class Instance:
         return self.info.var(name).valueReference
 
     def set(self, name, value):
+        """Set one variable; ``value`` must be of its type (:func:`typed_value`: nothing is converted that would
+        change it; ValueError naming the rule otherwise)."""
         v = self.info.var(name)
         f = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Boolean": self.fmu.setBoolean,
              "String": self.fmu.setString, "Enumeration": self.fmu.setInteger}[v.type]
-        if v.type == "Real":
-            value = float(value)
-        elif v.type in ("Integer", "Enumeration"):
-            value = int(value)
-        elif v.type == "Boolean":
-            value = bool(value)
+        value = typed_value(v, value)
         self.call(f"set {name}", f, [v.valueReference], [value])
 
     def get(self, name):
         v = self.info.var(name)
         f = {"Real": self.fmu.getReal, "Integer": self.fmu.getInteger, "Boolean": self.fmu.getBoolean,
              "String": self.fmu.getString, "Enumeration": self.fmu.getInteger}[v.type]
-        return self.call(f"get {name}", f, [v.valueReference])[0]
+        value = self.call(f"get {name}", f, [v.valueReference])[0]
+        if v.type == "Boolean":
+            return bool(value)
+        return value.decode("utf-8", "replace") if isinstance(value, bytes) else value
 
     def free(self):
         try:

@@ -11,6 +11,8 @@ files hold everything up to then) and the result says which instance failed, whe
 """
 from __future__ import annotations
 
+import ctypes
+import math
 import operator
 import time as _time
 from dataclasses import dataclass, field
@@ -33,6 +35,11 @@ class RunResult:
     error: FmuError | None = None
     init_s: float = 0.0        # of which instantiation and initialization (an FMU's first import included) [s]
     outputs: dict = field(default_factory=dict)   # file kind -> path
+    ended_by: dict | None = None   # {"instance", "time"} when an FMU ended the run itself
+
+
+class InitLoopError(RuntimeError):
+    """The connected values of a loop of instances did not settle in initialization mode."""
 
 
 class Execution:
@@ -49,21 +56,49 @@ class Execution:
 
     # --- calls the loops make -------------------------------------------------------------------------------
     def set_inputs(self, sl, t):
-        """Set an instance's inputs at time t when one of them changed (FMI: an input keeps its value)."""
-        if not sl.n_in:
-            return
-        if sl.pick is not None:
-            new = sl.pick(self.values)
-        else:
+        """Set an instance's inputs at time t when one of them changed (FMI: an input keeps its value): the Real
+        ones in one fmi2SetReal call, each other type in one call of its own."""
+        if sl.n_in:
+            if sl.pick is not None:
+                new = sl.pick(self.values)
+            else:
+                values = self.values
+                new = tuple(sl.in_fac[j] * (s(t) if s is not None else values[sl.in_src[j]]) + sl.in_off[j]
+                            for j, s in enumerate(sl.in_sig))
+            if sl.deriv:
+                self._set_derivatives(sl, t, new)
+            if new != sl.last:
+                sl.c_in_val[:] = sl.last = new
+                st = sl.c_set(sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val)
+                if st > 1:
+                    raise CallFailed(sl, "fmi2SetReal", st)
+        for g in sl.in_groups:
             values = self.values
-            new = tuple(sl.in_fac[j] * (s(t) if s is not None else values[sl.in_src[j]]) + sl.in_off[j]
-                        for j, s in enumerate(sl.in_sig))
-        if new == sl.last:
+            new = tuple(s(t) if s is not None else values[p] for p, s in zip(g.pos, g.sig))
+            if new != g.last:
+                g.to_c(new)
+                g.last = new
+                st = g.c_set(sl.comp, g.c_vr, g.n, g.c_val)
+                if st > 1:
+                    raise CallFailed(sl, f"fmi2Set{g.kind}", st)
+
+    @staticmethod
+    def _set_derivatives(sl, t, new):
+        """First-order extrapolation of the Real inputs over the coming step, from their values at the last two
+        communication points (fmi2SetRealInputDerivatives, for an FMU that can interpolate inputs)."""
+        if sl.hist and sl.hist[-1][0] == t:
+            sl.hist[-1] = (t, new)
+        else:
+            sl.hist = [*sl.hist[-1:], (t, new)]
+        if len(sl.hist) < 2:
             return
-        sl.c_in_val[:] = sl.last = new
-        st = sl.c_set(sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val)
-        if st > 1:
-            raise CallFailed(sl, "fmi2SetReal", st)
+        (ta, a), (tb, b) = sl.hist
+        der = tuple((y - x) / (tb - ta) for x, y in zip(a, b))
+        if der != sl.last_der:
+            sl.c_der[:] = sl.last_der = der
+            st = sl.c_set_der(sl.comp, sl.c_in_vr, sl.n_in, sl.c_order, sl.c_der)
+            if st > 1:
+                raise CallFailed(sl, "fmi2SetRealInputDerivatives", st)
 
     def get_outputs(self, sl):
         """The outputs other instances read (after every step)."""
@@ -72,6 +107,15 @@ class Execution:
             if st > 1:
                 raise CallFailed(sl, "fmi2GetReal", st)
             self.values[sl.out_start:sl.out_end] = sl.c_out_val[:]
+        for g in sl.out_groups:
+            self._get_group(sl, g)
+
+    def _get_group(self, sl, g):
+        st = g.c_get(sl.comp, g.c_vr, g.n, g.c_val)
+        if st > 1:
+            raise CallFailed(sl, f"fmi2Get{g.kind}", st)
+        for p, v in zip(g.pos, g.from_c()):
+            self.values[p] = v
 
     def get_recorded(self, sl):
         """The outputs that are only recorded (at output points)."""
@@ -80,12 +124,8 @@ class Execution:
             if st > 1:
                 raise CallFailed(sl, "fmi2GetReal", st)
             self.values[sl.rec_start:sl.rec_end] = sl.c_rec_val[:]
-        if sl.n_b:
-            st = sl.c_getb(sl.comp, sl.c_b_vr, sl.n_b, sl.c_b_val)
-            if st > 1:
-                raise CallFailed(sl, "fmi2GetBoolean", st)
-            for j, pos in enumerate(sl.bool_pos):
-                self.values[pos] = float(sl.c_b_val[j])
+        for g in sl.rec_groups:
+            self._get_group(sl, g)
 
     def apply_events(self, k):
         """Apply the time events due at step k; True when any was."""
@@ -125,32 +165,59 @@ class Execution:
             sl.bind(inst)
 
     def initialize(self):
-        """Constant signals and events at t0 in initialization mode, every input at t0, exit initialization, then
-        the outputs through the connections before the first step (feedthrough instances first, in order)."""
+        """In initialization mode: constant signals and events at t0, then the connected values in dependency
+        order (``plan.init``: each group's inputs set from its sources' outputs, then its own outputs read; a
+        group that depends on itself iterated to a fixed point), exit initialization, then one pass in the
+        step order (inputs, then outputs), so that every input holds its source's output at t0 as the FMUs
+        report it in step mode."""
         plan, t0 = self.plan, self.plan.t0
         for s in plan.constants:
             n, var = s.dst.split(".", 1)
             self.instances[n].set(var, s.args["value"])
         self.apply_events(0)
+        by_name = {sl.name: sl for sl in plan.slots}
+        for names, loop in plan.init:
+            self._settle([by_name[n] for n in names], loop, t0)
         for sl in plan.slots:
             self.set_inputs(sl, t0)
         for sl in plan.slots:
             sl.inst.call("fmi2ExitInitializationMode", sl.inst.fmu.exitInitializationMode)
         for sl in plan.slots:
-            if sl.feed:
+            self.set_inputs(sl, t0)
+            self.get_outputs(sl)
+        for sl in plan.slots:
+            self.set_inputs(sl, t0)
+        self._prepare_record()
+
+    INIT_ITERATIONS = 100      # at most, for a group of instances whose initial values depend on each other
+    INIT_TOLERANCE = 1e-10     # relative change of every connected Real output between two iterations
+
+    def _settle(self, group, loop, t0):
+        pos = [p for sl in group for p in (*range(sl.out_start, sl.out_end), *(q for g in sl.out_groups
+                                                                                 for q in g.pos))]
+        values = self.values
+        for it in range(self.INIT_ITERATIONS if loop else 1):
+            before = [values[p] for p in pos]
+            for sl in group:
                 self.set_inputs(sl, t0)
                 self.get_outputs(sl)
-        for sl in plan.slots:
-            if not sl.feed:
-                self.set_inputs(sl, t0)
-            self.get_outputs(sl)
-        self._prepare_record()
+            moved = [(abs(values[p] - b) if isinstance(b, float) else float(values[p] != b), p)
+                     for p, b in zip(pos, before)
+                     if not (values[p] == b or (isinstance(b, float) and
+                                                abs(values[p] - b) <= self.INIT_TOLERANCE * max(1.0, abs(b))))]
+            if not loop or (it and not moved):
+                return
+        names = {p: n for n, p in self.plan.index.items()}
+        worst = max(moved, key=lambda m: m[0] if m[0] == m[0] else math.inf)
+        raise InitLoopError(f"initialization: the connected outputs of instances {[sl.name for sl in group]} "
+                            f"depend on each other (their initial unknowns' dependencies) and did not settle in "
+                            f"{self.INIT_ITERATIONS} iterations: {names[worst[1]]} still moved by {worst[0]:.3g}")
 
     def _prepare_record(self):
         """Bind :meth:`record` to a closure: the recorded point runs every output interval, so its lookups are
         resolved once here. A slow instance's recorded outputs are read at its own steps and held between."""
         plan, values, writers, get_recorded = self.plan, self.values, self.writers, self.get_recorded
-        to_read = [sl for sl in plan.slots if sl.n_rec or sl.n_b]
+        to_read = [sl for sl in plan.slots if sl.n_rec or sl.rec_groups]
         if all(kind == "v" for kind, _ in plan.record_cols):
             pos = [p for _, p in plan.record_cols]
             if len(pos) > 1:
@@ -159,8 +226,8 @@ class Execution:
                 pick = (lambda v: (v[pos[0]],)) if pos else (lambda v: ())
         else:
             def pick(values):
-                return [float(values[x]) if kind == "v" else float(self.instances[x.split(".", 1)[0]].get(
-                    x.split(".", 1)[1])) for kind, x in plan.record_cols]
+                return [values[x] if kind == "v" else self.instances[x.split(".", 1)[0]].get(x.split(".", 1)[1])
+                        for kind, x in plan.record_cols]
 
         def record(t, k=0):
             for sl in to_read:
@@ -169,7 +236,32 @@ class Execution:
             row = (t, *pick(values))
             for w in writers:
                 w.row(row)
-        self.record = record
+        self.record, self._pick = record, pick
+
+    def ended_by(self, sl):
+        """After fmi2Discard from sl's fmi2DoStep: the time it reached if it ended the run itself (fmi2Terminated
+        is true: fmi2LastSuccessfulTime, or the start of its step if it cannot say), else None."""
+        flag, t = ctypes.c_int(0), ctypes.c_double(0.0)
+        dll = sl.inst.fmu.dll
+        if dll.fmi2GetBooleanStatus(sl.comp, 3, ctypes.byref(flag)) > 1 or not flag.value:   # 3: fmi2Terminated
+            return None
+        t_step = self.plan.t0 + (self.steps - self.steps % sl.m) * self.plan.h
+        if dll.fmi2GetRealStatus(sl.comp, 2, ctypes.byref(t)) > 1:                           # 2: fmi2LastSuccessfulTime
+            return t_step
+        return t.value
+
+    def final_point(self, t):
+        """Record the point at which an FMU ended the run: every instance's outputs as they are then (unless a
+        row at t is already recorded)."""
+        plan = self.plan
+        if t <= plan.t0 + (self.steps - self.steps % plan.every) * plan.h + 1e-12 * max(1.0, abs(t)):
+            return
+        for sl in plan.slots:
+            self.get_outputs(sl)
+            self.get_recorded(sl)
+        row = (t, *self._pick(self.values))
+        for w in self.writers:
+            w.row(row)
 
     def terminate(self, success):
         for inst in self.instances.values():
@@ -182,9 +274,10 @@ class Execution:
 
 
 def run(system: System, writers=(), progress=None) -> RunResult:
-    """Run ``system``; each writer gets ``open(names)``, ``row(values)`` per recorded point, ``close()``;
-    ``progress(t, t_end, wall_s)`` is called about every 0.2 s of wall time. Raises SystemConfigError (every
-    problem at once) before anything runs; everything after that is in the result."""
+    """Run ``system``; each writer gets ``open(names, types)`` (types: the FMI type of each name, "time" Real),
+    ``row(values)`` per recorded point, ``close()``; ``progress(t, t_end, wall_s)`` is called about every 0.2 s
+    of wall time. Raises SystemConfigError (every problem at once) before anything runs; everything after that
+    is in the result. An FMU that ends the run itself (fmi2Discard with fmi2Terminated) ends it normally."""
     infos = system.validate()
     plan = compile_plan(system, infos)
     x = Execution(plan, infos, system, writers, progress)
@@ -195,23 +288,17 @@ def run(system: System, writers=(), progress=None) -> RunResult:
         x.initialize()
         res.init_s = _time.perf_counter() - x.t_wall0
         for w in x.writers:
-            w.open(["time"] + plan.record)
+            w.open(["time"] + plan.record, ["Real"] + plan.record_types)
             opened.append(w)
         x.record(plan.t0)
-        try:
-            LOOPS[plan.loop](x)
-        finally:
-            res.steps, res.t_end = x.steps, plan.t0 + x.steps * plan.h
-        res.success = True
-        res.message = f"reached t = {res.t_end:g} s in {res.steps} steps"
+        _steps(x, res)
+    except CallFailed as e:                  # in initialization
+        res.error = _failure(e, plan.t0)
+        res.message = str(res.error)
     except FmuError as e:
         res.error, res.message = e, str(e)
-    except CallFailed as e:
-        inst = e.slot.inst
-        inst.time = plan.t0 + res.steps * plan.h
-        res.error = FmuError(inst.name, e.function, inst.time, STATUS[e.status] if 0 <= e.status < 6 else e.status,
-                             inst.log)
-        res.message = str(res.error)
+    except InitLoopError as e:
+        res.message = str(e)
     except KeyboardInterrupt:
         res.message = f"interrupted by the user at t = {res.t_end:g} s; results up to then are written"
     finally:
@@ -220,3 +307,31 @@ def run(system: System, writers=(), progress=None) -> RunResult:
         x.terminate(res.success)
         res.wall_s = _time.perf_counter() - x.t_wall0
     return res
+
+
+def _steps(x, res):
+    """The plan's loop, and how it ended: at the stop time, by an FMU that ended the run, or by a failure."""
+    plan = x.plan
+    try:
+        try:
+            LOOPS[plan.loop](x)
+        finally:
+            res.steps, res.t_end = x.steps, plan.t0 + x.steps * plan.h
+    except CallFailed as e:
+        t_end = x.ended_by(e.slot) if e.function == "fmi2DoStep" and e.status == 2 else None
+        if t_end is None:
+            raise _failure(e, res.t_end) from None
+        x.final_point(t_end)
+        res.t_end, res.ended_by = t_end, {"instance": e.slot.name, "time": t_end}
+        res.success = True
+        res.message = (f"instance '{e.slot.name}' ended the run at t = {t_end:g} s (fmi2Discard with "
+                       f"fmi2Terminated), after {res.steps} steps")
+        return
+    res.success = True
+    res.message = f"reached t = {res.t_end:g} s in {res.steps} steps"
+
+
+def _failure(e: CallFailed, t):
+    inst = e.slot.inst
+    inst.time = t
+    return FmuError(inst.name, e.function, t, STATUS[e.status] if 0 <= e.status < 6 else e.status, inst.log)

@@ -17,7 +17,13 @@ from dataclasses import dataclass, field
 
 from .system import System, SystemConfigError
 
-__all__ = ["Plan", "Slot", "compile_plan", "order_instances"]
+__all__ = ["Plan", "Slot", "Group", "compile_plan", "order_instances", "init_groups"]
+
+# the FMI 2.0 get/set functions of each variable type (an Enumeration moves through the Integer ones), and the
+# C type of its values
+FMI_TYPES = {"Real": ("Real", ctypes.c_double), "Integer": ("Integer", ctypes.c_int),
+             "Enumeration": ("Integer", ctypes.c_int), "Boolean": ("Boolean", ctypes.c_int),
+             "String": ("String", ctypes.c_char_p)}
 
 
 def _direct_inputs(info):
@@ -31,6 +37,69 @@ def _direct_inputs(info):
 
 def _has_feedthrough(info):
     return any(u.dependencies is None or u.dependencies for u in info.md.outputs)
+
+
+def _initial_inputs(info, outputs):
+    """Names of the inputs the given outputs depend on in initialization mode: their ``<InitialUnknowns>``
+    entries (no ``dependencies`` attribute: every input), an output that is not listed there depends on none
+    (its initial value is exact); an FMU that lists no initial unknowns at all (pythonfmu's own model
+    descriptions) is taken by its ``<Outputs>`` dependencies."""
+    inputs = {v.name for v in info.md.modelVariables if v.causality == "input"}
+    unknowns = info.md.initialUnknowns or info.md.outputs
+    out = set()
+    for u in unknowns:
+        if u.variable.name in outputs:
+            out |= inputs if u.dependencies is None else {d.name for d in u.dependencies} & inputs
+    return out
+
+
+def init_groups(system: System, infos: dict):
+    """The instances in the order their connected outputs settle in initialization mode, as groups: a group of
+    one is computed once; a group of several depends on itself in a loop (through initial unknowns) and is
+    iterated to a fixed point. Strongly connected components of the initial-dependency graph, sources first:
+    [(names, loop)]."""
+    connected = {}
+    for c in system.connections:
+        a, av = c.src.split(".", 1)
+        connected.setdefault(a, set()).add(av)
+    feeds = {n: _initial_inputs(info, connected.get(n, set())) for n, info in infos.items()}
+    edges = {n: set() for n in system.instances}
+    for c in system.connections:
+        a = c.src.split(".", 1)[0]
+        b, bv = c.dst.split(".", 1)
+        if bv in feeds[b]:
+            edges[a].add(b)
+    return _components(list(system.instances), edges)
+
+
+def _components(nodes, edges):
+    """Tarjan's strongly connected components as (names, loop) in topological order (a component before those
+    it feeds), names in declaration order; ``loop``: the component depends on itself (several instances, or
+    one whose output feeds its own input)."""
+    index, low, stack, on, out = {}, {}, [], set(), []
+
+    def strong(v):
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on.add(v)
+        for w in sorted(edges[v], key=nodes.index):
+            if w not in index:
+                strong(w)
+                low[v] = min(low[v], low[w])
+            elif w in on:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while not comp or comp[-1] != v:
+                comp.append(stack.pop())
+                on.discard(comp[-1])
+            out.append((sorted(comp, key=nodes.index), len(comp) > 1 or v in edges[v]))
+
+    for v in nodes:
+        if v not in index:
+            strong(v)
+    out.reverse()
+    return out
 
 
 def order_instances(system: System, infos: dict):
@@ -69,10 +138,43 @@ def order_instances(system: System, infos: dict):
 
 
 @dataclass
+class Group:
+    """Values of one FMI type that move in one call: value references and, per value, a position in the value
+    store (inputs: None where a signal drives it) and the signal's value(t) (None for a connection)."""
+    kind: str                                       # "Integer", "Boolean" or "String" (FMI functions' names)
+    vr: list = field(default_factory=list)
+    pos: list = field(default_factory=list)
+    sig: list = field(default_factory=list)
+    last: tuple | None = None                       # inputs: the values last set
+
+    def bind(self, dll):
+        ctype = FMI_TYPES[self.kind][1]
+        self.n, self.c_vr, self.c_val = _arrays(self.vr, ctype)
+        self.c_get, self.c_set = getattr(dll, f"fmi2Get{self.kind}"), getattr(dll, f"fmi2Set{self.kind}")
+        self.last = None
+        return self
+
+    def to_c(self, values):
+        """Python values -> the C array (Booleans as 0/1, Strings as UTF-8)."""
+        if self.kind == "String":
+            self.c_val[:] = [v.encode("utf-8") for v in values]
+        else:
+            self.c_val[:] = [int(v) for v in values]
+
+    def from_c(self):
+        if self.kind == "Boolean":
+            return [bool(v) for v in self.c_val]
+        if self.kind == "String":
+            return [(v or b"").decode("utf-8", "replace") for v in self.c_val]
+        return list(self.c_val)
+
+
+@dataclass
 class Slot:
-    """One instance in the loops: its inputs (value reference, and where each value comes from: a position in
-    the value store or a signal, with the connection's factor and offset) and its outputs (value references and
-    the range of the value store they fill). ``bind`` attaches the running FMU instance."""
+    """One instance in the loops: its Real inputs (value reference, and where each value comes from: a position
+    in the value store or a signal, with the connection's factor and offset), its Real outputs (value references
+    and the range of the value store they fill), and a :class:`Group` per other type for its inputs, connected
+    outputs and recorded outputs. ``bind`` attaches the running FMU instance."""
     name: str
     m: int                                  # step multiple
     feed: bool                              # some output depends directly on an input
@@ -87,29 +189,42 @@ class Slot:
     rec_vr: list = field(default_factory=list)      # recorded-only Real outputs: read at output points
     rec_start: int = 0
     rec_end: int = 0
-    bool_vr: list = field(default_factory=list)     # recorded non-Real outputs
-    bool_pos: list = field(default_factory=list)
+    typed_in: dict = field(default_factory=dict)    # FMI type -> Group of non-Real inputs
+    typed_out: dict = field(default_factory=dict)   # FMI type -> Group of connected non-Real outputs
+    typed_rec: dict = field(default_factory=dict)   # FMI type -> Group of recorded-only non-Real outputs
+    deriv: bool = False                     # pass first-order derivatives of the Real inputs (canInterpolateInputs)
     gs_refresh: bool = False                # Gauss-Seidel: refresh its outputs at t + h after the pass
     last: tuple | None = None               # the input values last set (None: set them at the next chance)
 
     @property
     def plain(self):
-        """Inputs only from connections without a transform: one itemgetter picks them."""
+        """Only Real inputs, only from connections without a transform: one itemgetter picks them."""
         return all(f == 1.0 and o == 0.0 for f, o in zip(self.in_fac, self.in_off)) and \
-            all(s is None for s in self.in_sig)
+            all(s is None for s in self.in_sig) and not self.typed_in and not self.typed_out and not self.deriv
+
+    def group(self, table, ftype):
+        kind = FMI_TYPES[ftype][0]
+        return table.setdefault(kind, Group(kind))
 
     def bind(self, inst):
         """Attach the running instance: its raw ctypes FMI functions (FMPy's wrappers add ~3 us a call; the
         loops check the statuses) and preallocated argument arrays, so the loops allocate nothing per step."""
         self.inst = inst
         dll = inst.fmu.dll
-        self.c_set, self.c_get, self.c_getb, self.c_step = (dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2GetBoolean,
-                                                          dll.fmi2DoStep)
+        self.c_set, self.c_get, self.c_step = dll.fmi2SetReal, dll.fmi2GetReal, dll.fmi2DoStep
         self.comp = inst.fmu.component
         self.n_in, self.c_in_vr, self.c_in_val = _arrays(self.in_vr, ctypes.c_double)
         self.n_out, self.c_out_vr, self.c_out_val = _arrays(self.out_vr, ctypes.c_double)
         self.n_rec, self.c_rec_vr, self.c_rec_val = _arrays(self.rec_vr, ctypes.c_double)
-        self.n_b, self.c_b_vr, self.c_b_val = _arrays(self.bool_vr, ctypes.c_int)
+        for g in (*self.typed_in.values(), *self.typed_out.values(), *self.typed_rec.values()):
+            g.bind(dll)
+        self.in_groups, self.out_groups = list(self.typed_in.values()), list(self.typed_out.values())
+        self.rec_groups = list(self.typed_rec.values())
+        if self.deriv:
+            self.c_set_der = dll.fmi2SetRealInputDerivatives
+            self.c_order = (ctypes.c_int * self.n_in)(*([1] * self.n_in))
+            self.c_der = (ctypes.c_double * self.n_in)()
+            self.hist, self.last_der = [], None
         self.pick = None
         if self.plain and self.n_in:
             g = operator.itemgetter(*self.in_src)
@@ -129,6 +244,7 @@ class Plan:
     n_values: int               # size of the value store
     index: dict                 # "instance.variable" -> position in the value store
     record: list                # recorded names (after "time")
+    record_types: list          # their FMI types ("Real", "Integer", "Boolean", "String", "Enumeration")
     record_cols: list           # per recorded name: ("v", position) or ("get", name)
     constants: list             # constant signals (set once, in initialization)
     events: list                # [(step k, Event)] sorted by time
@@ -139,6 +255,7 @@ class Plan:
     stop_time: float
     algorithm: str
     loop: str                   # "fast" or the algorithm's name
+    init: list = field(default_factory=list)    # init_groups(): [(instance names, loop)]
 
     def slot(self, name):
         return self.slots[self.order.index(name)]
@@ -153,27 +270,38 @@ def compile_plan(system: System, infos: dict) -> Plan:
     by_name = dict(zip(order, slots))
     for c in system.connections:
         b, bv = c.dst.split(".", 1)
-        _add_input(by_name[b], infos[b].var(bv).valueReference, index[c.src], c.factor, c.offset, None)
+        _add_input(by_name[b], infos[b].var(bv), index[c.src], c.factor, c.offset, None)
     constants = [s for s in system.signals if s.kind == "constant"]
     for s in system.signals:
         if s.kind != "constant":
             b, bv = s.dst.split(".", 1)
-            _add_input(by_name[b], infos[b].var(bv).valueReference, None, 1.0, 0.0, s.function())
+            var = infos[b].var(bv)
+            _add_input(by_name[b], var, None, 1.0, 0.0, s.function(var))
+    for sl in slots:
+        sl.deriv = bool(system.input_derivatives and infos[sl.name].md.coSimulation.canInterpolateInputs and
+                        sl.in_vr)
     h, t0 = system.step, system.start_time
     events = [(int(round((e.time - t0) / h)), e) for e in sorted(system.events, key=lambda e: e.time)]
     _mark_gs_refresh(system, slots)
     gs = system.algorithm == "gauss-seidel"
-    fast = gs and not events and all(sl.m == 1 and not sl.gs_refresh and sl.plain for sl in slots)
-    return Plan(order, slots, sum(1 for _ in index), index, record,
+    fast = gs and not events and all(sl.m == 1 and not sl.gs_refresh and sl.plain and not sl.typed_rec
+                                     for sl in slots)
+    types = [_var_of(infos, r).type for r in record]
+    return Plan(order, slots, len(index), index, record, types,
                 [("v", index[r]) if r in index else ("get", r) for r in record], constants, events, t0, h,
                 int(round((system.stop_time - t0) / h)), int(round(system.output_interval / h)), system.stop_time,
-                system.algorithm, "fast" if fast else system.algorithm)
+                system.algorithm, "fast" if fast else system.algorithm, init_groups(system, infos))
+
+
+def _var_of(infos, ref):
+    n, v = ref.split(".", 1)
+    return infos[n].var(v)
 
 
 def _value_store(system, infos, order, record):
     """A slot per instance and the value store's layout: per instance its connected Real outputs (read after
-    every step), then its recorded-only Real outputs, then its recorded non-Real outputs (both read at output
-    points)."""
+    every step), its recorded-only Real outputs (read at output points), then its other outputs by type,
+    connected (every step) or recorded only (at output points)."""
     connected = {c.src for c in system.connections}
     needed = connected | set(record)
     slots, index = [], {}
@@ -186,26 +314,32 @@ def _value_store(system, infos, order, record):
         info = infos[n]
         sl = Slot(n, system.instances[n].step_multiple, _has_feedthrough(info))
         outs = [v for v in info.md.modelVariables if v.causality == "output" and f"{n}.{v.name}" in needed]
-        conn = [v for v in outs if v.type == "Real" and f"{n}.{v.name}" in connected]
-        rest = [v for v in outs if v not in conn]
+        real = [v for v in outs if v.type == "Real"]
         sl.out_start = len(index)
-        for v in conn:
+        for v in (v for v in real if f"{n}.{v.name}" in connected):
             take(f"{n}.{v.name}")
             sl.out_vr.append(v.valueReference)
         sl.out_end = sl.rec_start = len(index)
-        for v in (v for v in rest if v.type == "Real"):
+        for v in (v for v in real if f"{n}.{v.name}" not in connected):
             take(f"{n}.{v.name}")
             sl.rec_vr.append(v.valueReference)
         sl.rec_end = len(index)
-        for v in (v for v in rest if v.type != "Real"):
-            sl.bool_pos.append(take(f"{n}.{v.name}"))
-            sl.bool_vr.append(v.valueReference)
+        for v in (v for v in outs if v.type != "Real"):
+            g = sl.group(sl.typed_out if f"{n}.{v.name}" in connected else sl.typed_rec, v.type)
+            g.vr.append(v.valueReference)
+            g.pos.append(take(f"{n}.{v.name}"))
         slots.append(sl)
     return slots, index
 
 
-def _add_input(sl, vr, src, factor, offset, signal):
-    sl.in_vr.append(vr)
+def _add_input(sl, var, src, factor, offset, signal):
+    if var.type != "Real":
+        g = sl.group(sl.typed_in, var.type)
+        g.vr.append(var.valueReference)
+        g.pos.append(src)
+        g.sig.append(signal)
+        return
+    sl.in_vr.append(var.valueReference)
     sl.in_src.append(src)
     sl.in_fac.append(factor)
     sl.in_off.append(offset)
@@ -219,5 +353,7 @@ def _mark_gs_refresh(system, slots):
     by_name = {sl.name: sl for sl in slots}
     for i, sl in enumerate(slots):
         srcs = [c.src.split(".", 1)[0] for c in system.connections if c.dst.split(".", 1)[0] == sl.name]
-        sl.gs_refresh = sl.feed and (any(x is not None for x in sl.in_sig) or sl.m > 1 or
+        signals = any(x is not None for x in sl.in_sig) or any(x is not None for g in sl.typed_in.values()
+                                                              for x in g.sig)
+        sl.gs_refresh = sl.feed and (signals or sl.m > 1 or
                                      any(pos[a] >= i or by_name[a].m > 1 or by_name[a].gs_refresh for a in srcs))

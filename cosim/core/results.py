@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import operator
 from pathlib import Path
 
 import numpy as np
@@ -66,11 +67,17 @@ def write_summary(path, summary: dict):
     return path
 
 
+# numpy types of the FMI types, as fmpy.simulate_fmu gives them
+NUMPY_TYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32, "Boolean": np.bool_,
+               "String": object}
+
+
 class MemoryWriter:
     """Keeps every recorded row in memory; ``col(name)`` -> array, ``array()`` -> structured array."""
 
-    def open(self, names):
+    def open(self, names, types=None):
         self.names, self.rows = list(names), []
+        self.types = list(types or ["Real"] * len(self.names))
 
     def row(self, values):
         self.rows.append(tuple(values))
@@ -80,15 +87,17 @@ class MemoryWriter:
 
     def col(self, name):
         j = self.names.index(name)
-        return np.array([r[j] for r in self.rows], dtype=float)
+        return np.array([r[j] for r in self.rows], dtype=NUMPY_TYPES[self.types[j]])
 
     def array(self):
-        """The rows as a numpy structured array with one float field per name (as ``fmpy.simulate_fmu``)."""
-        return np.array(self.rows, dtype=[(n, float) for n in self.names])
+        """The rows as a numpy structured array, a field per name of its type (as ``fmpy.simulate_fmu``)."""
+        return np.array(self.rows, dtype=[(n, NUMPY_TYPES[t]) for n, t in zip(self.names, self.types)])
 
     def data(self):
-        """{name: array}, the form the plots and comparisons take."""
-        return columns_of(self.names, self.rows)
+        """{name: array}, the form the plots and comparisons take (numeric columns)."""
+        if all(t == "Real" for t in self.types):
+            return columns_of(self.names, self.rows)
+        return {n: self.col(n) for n, t in zip(self.names, self.types) if t != "String"}
 
 
 def columns_of(names, rows):
@@ -105,10 +114,15 @@ class DecimatedBuffer:
     def __init__(self, max_points=2000):
         self.max_points = max(4, int(max_points) // 2 * 2)
 
-    def open(self, names):
+    def open(self, names, types=None):
+        """String columns are not kept (they hold NaN)."""
         self.names, k = list(names), len(names)
         self.first, self.lo, self.hi = (np.empty((self.max_points, k)) for _ in range(3))
         self.n, self.stride, self.pending = 0, 1, []
+        self.text = [j for j, t in enumerate(types or ()) if t == "String"]
+        if self.text:
+            plain, text = self.row, set(self.text)
+            self.row = lambda values: plain([math.nan if j in text else v for j, v in enumerate(values)])
 
     def row(self, values):
         if self.stride == 1:
@@ -152,20 +166,33 @@ class DecimatedBuffer:
                 {nm: self.hi[:self.n, j].copy() for j, nm in enumerate(self.names)})
 
 
+_FORMATS = {"Boolean": lambda v: "1" if v else "0", "String": lambda v: '"' + v.replace('"', '""') + '"'}
+
+
 class CsvWriter:
     """Streams rows to a CSV in the cross-check layout (quoted names, ``time`` first, 17 digits)."""
 
     def __init__(self, path):
         self.path = Path(path)
 
-    def open(self, names):
+    def open(self, names, types=None):
+        """Reals and Integers as numbers (``repr``: the shortest exact form), Booleans as 0 or 1, Strings quoted
+        (a quote inside doubled), as FMPy writes them."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.f = open(self.path, "w", newline="\n", buffering=1 << 20)
         self.f.write(",".join(f'"{n}"' for n in names) + "\n")
         self.n = 0
+        if any(t in ("Boolean", "String") for t in types or ()):
+            fmt = [_FORMATS.get(t, repr) for t in types]
+            write = self.f.write
+
+            def row(values):
+                write(",".join([f(v) for f, v in zip(fmt, values)]) + "\n")
+                self.n += 1
+            self.row = row
 
     def row(self, values):
-        self.f.write(",".join(map(repr, values)) + "\n")    # values are floats: repr is the shortest exact form
+        self.f.write(",".join(map(repr, values)) + "\n")
         self.n += 1
 
     def close(self):
@@ -202,10 +229,20 @@ class MatWriter:
         self._header(f, 51, a.shape[0], a.shape[1], name)
         f.write(a.T.tobytes())     # column-major of (width x n): each column is one string
 
-    def open(self, names):
+    def open(self, names, types=None):
+        """A MAT file holds numbers: String columns are left out (``skipped`` names them); Integers and
+        Booleans are stored as doubles."""
         import numpy as np
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.names = ["time" if n == "time" else n for n in names]
+        types = list(types or ["Real"] * len(names))
+        keep = [j for j, t in enumerate(types) if t != "String"]
+        self.skipped = [names[j] for j, t in enumerate(types) if t == "String"]
+        if self.skipped:
+            pick, plain = operator.itemgetter(*keep), self.row
+            self.row = (lambda values: plain((values[0],))) if len(keep) == 1 else \
+                (lambda values: plain(pick(values)))
+        names = [names[j] for j in keep]
+        self.names = list(names)
         f = self.f = open(self.path, "wb")
         self._text(f, "Aclass", ["Atrajectory", "1.1", "", "binTrans"])
         self._text(f, "name", self.names)

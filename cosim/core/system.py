@@ -35,12 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .fmi import load_fmu
+from .fmi import load_fmu, typed_value
 from .loops import LOOPS
 from .schema import Key, REQUIRED, check_table, integer_at_least, one_of
 
 __all__ = ["System", "Component", "Connection", "Signal", "Event", "SystemConfigError", "parse_system",
-           "SIGNAL_KINDS", "ALGORITHMS", "is_whole_multiple"]
+           "SIGNAL_KINDS", "ALGORITHMS", "is_whole_multiple", "typed_value", "SIGNAL_TYPES"]
 
 # the master's algorithms: the loops of cosim.core.loops ("fast" is a faster form of Gauss-Seidel, chosen by
 # the plan, not by a user)
@@ -93,17 +93,31 @@ def _ramp(a):
 
 def _table(a):
     tt, vv = a["_t"], a["_v"]
-    return lambda t: float(np.interp(t, tt, vv))
+    if a.get("_type", "Real") == "Real":
+        return lambda t: float(np.interp(t, tt, vv))
+    held = list(vv)                           # Integer, Boolean, Enumeration: each value holds until the next
+
+    def table(t):
+        j = int(np.searchsorted(tt, t + 1e-12, side="right")) - 1
+        return held[max(j, 0)]
+    return table
 
 
 # signal kind -> (its arguments, make(args) -> value(t)); the table kind's file is read when the system is parsed.
-# The master calls value(t) every step for a time-varying input, so each kind compiles to one closure.
+# The master calls value(t) every step for a time-varying input, so each kind compiles to one closure. A table
+# interpolates linearly for a Real input and holds each value until the next time for the other types.
 SIGNAL_KINDS = {
     "constant": (("value",), _constant),
     "step": (("time", "before", "after"), _step),
     "ramp": (("t0", "t1", "v0", "v1"), _ramp),
     "table": (("file", "column"), _table),
 }
+# which input types each kind may drive (a ramp between two Integers would have to round: refused)
+SIGNAL_TYPES = {"constant": ("Real", "Integer", "Boolean", "String", "Enumeration"),
+                "step": ("Real", "Integer", "Boolean", "Enumeration"), "ramp": ("Real",),
+                "table": ("Real", "Integer", "Boolean", "Enumeration")}
+# the arguments of each kind that are values of the input (checked against its type)
+SIGNAL_VALUES = {"constant": ("value",), "step": ("before", "after"), "ramp": ("v0", "v1"), "table": ()}
 
 
 @dataclass
@@ -112,12 +126,31 @@ class Signal:
     kind: str         # a key of SIGNAL_KINDS
     args: dict = field(default_factory=dict)
 
-    def function(self):
-        """value(t) for this signal, as one closure."""
-        return SIGNAL_KINDS[self.kind][1](self.args)
+    def function(self, var=None):
+        """value(t) for this signal, as one closure; with ``var`` (the ScalarVariable it drives) its values are
+        of that variable's type (validation has checked that they can be)."""
+        args = self.args
+        if var is not None:
+            args = {**args, **{k: typed_value(var, args[k]) for k in SIGNAL_VALUES[self.kind]}}
+            if self.kind == "table":
+                args["_type"], args["_v"] = var.type, _table_values(var, args["_v"])
+        return SIGNAL_KINDS[self.kind][1](args)
 
     def value(self, t):
         return self.function()(t)
+
+
+def _table_values(var, column):
+    """A table column for ``var``: numbers for Real; whole numbers for Integer and Enumeration; 0 or 1 for a
+    Boolean (a CSV holds numbers)."""
+    if var.type == "Real":
+        return column
+    if var.type == "Boolean":
+        bad = [x for x in column if x not in (0.0, 1.0)]
+        if bad:
+            raise ValueError(f"{var.name} (Boolean) takes 0 or 1 in a table, got {bad[0]!r}")
+        return [bool(x) for x in column]
+    return [typed_value(var, float(x)) for x in column]
 
 
 @dataclass
@@ -148,6 +181,7 @@ class System:
     stop_time: float = 1.0
     output_interval: float = 1e-3
     start_time: float = 0.0
+    input_derivatives: bool = False   # pass first-order input derivatives to FMUs that can interpolate inputs
 
     def validate(self) -> dict:
         """Check everything against the model descriptions; return {instance: FmuInfo} (what was read), or raise
@@ -159,6 +193,7 @@ class System:
             if info is not None:
                 infos[n] = info
         self._check_references(infos, problems)
+        self._check_capabilities(infos, problems)
         if problems:
             raise SystemConfigError(problems)
         return infos
@@ -200,7 +235,24 @@ class System:
             elif v.causality not in ("parameter", "input"):
                 problems.append(f"instance {n}: {k} has causality {v.causality!r}; only parameters and inputs "
                                 "can be set")
+            else:
+                _typed(v, inst.parameters[k], f"instance {n}: parameter", problems)
         return info
+
+    def _check_capabilities(self, infos, problems):
+        """The co-simulation capability flags of FMI 2.0 (section 4.3.1) that bear on a master like this one."""
+        once = {}
+        for n, info in infos.items():
+            cs = info.md.coSimulation
+            if cs.needsExecutionTool:
+                problems.append(f"instance {n}: FMU {info.name} needs its execution tool (needsExecutionTool), "
+                                "which this master cannot start")
+            if cs.canBeInstantiatedOnlyOncePerProcess:
+                once.setdefault(info.md.guid, []).append(n)
+        for names in once.values():
+            if len(names) > 1:
+                problems.append(f"instances {names}: their FMU {infos[names[0]].name} can be instantiated only "
+                                "once per process (canBeInstantiatedOnlyOncePerProcess); keep one of them")
 
     def _check_references(self, infos, problems):
         """Every "instance.variable" named by a connection, signal, event or the record list."""
@@ -227,11 +279,18 @@ class System:
             b = ref(c.dst, ("input",), "connection to")
             if a is not None and b is not None and a.type != b.type:
                 problems.append(f"connection {c.src} -> {c.dst}: types differ ({a.type} -> {b.type})")
+            elif a is not None and b is not None and a.type == "Enumeration" and \
+                    _type_name(a) != _type_name(b):
+                problems.append(f"connection {c.src} -> {c.dst}: enumeration types differ ({_type_name(a)} -> "
+                                f"{_type_name(b)})")
             if a is not None and a.type != "Real" and (c.factor != 1.0 or c.offset != 0.0):
-                problems.append(f"connection {c.src} -> {c.dst}: a linear transform needs Real variables")
+                problems.append(f"connection {c.src} -> {c.dst}: a factor or offset needs Real variables, "
+                                f"{c.src} is {a.type}")
             drivers.setdefault(c.dst, []).append(f"connection from {c.src}")
         for s in self.signals:
-            ref(s.dst, ("input",), "signal to")
+            v = ref(s.dst, ("input",), "signal to")
+            if v is not None:
+                _check_signal(s, v, problems)
             drivers.setdefault(s.dst, []).append(f"signal ({s.kind})")
         for d, srcs in drivers.items():
             if len(srcs) > 1:
@@ -241,6 +300,8 @@ class System:
             if v is not None and v.causality == "parameter" and v.variability != "tunable":
                 problems.append(f"event on {e.dst!r}: parameter variability is {v.variability!r}; only tunable "
                                 "parameters can change during a run")
+            elif v is not None:
+                _typed(v, e.value, f"event on {e.dst!r} at {e.time} s:", problems)
             if not (self.start_time <= e.time <= self.stop_time):
                 problems.append(f"event on {e.dst!r} at {e.time} s is outside [{self.start_time}, "
                                 f"{self.stop_time}] s")
@@ -248,11 +309,38 @@ class System:
             ref(r, ("output", "input", "parameter", "local"), "record")
 
 
+def _typed(var, value, where, problems):
+    try:
+        typed_value(var, value)
+    except ValueError as e:
+        problems.append(f"{where} {e}")
+
+
+def _type_name(var):
+    t = getattr(var, "declaredType", None)
+    return getattr(t, "name", None)
+
+
+def _check_signal(s, var, problems):
+    where = f"signal ({s.kind}) to {s.dst!r}:"
+    if var.type not in SIGNAL_TYPES[s.kind]:
+        problems.append(f"{where} a {s.kind} signal drives {' or '.join(SIGNAL_TYPES[s.kind])} inputs, "
+                        f"{var.name} is {var.type}")
+        return
+    for k in SIGNAL_VALUES[s.kind]:
+        _typed(var, s.args[k], f"{where} {k}:", problems)
+    if s.kind == "table":
+        try:
+            _table_values(var, s.args["_v"])
+        except ValueError as e:
+            problems.append(f"{where} column {s.args['column']!r}: {e}")
+
+
 # the [system] table, declaratively
 SYSTEM_SPEC = {"algorithm": Key("string", "gauss-seidel", one_of(ALGORITHMS)),
                "instances": Key("table", doc="[system.instances.NAME] tables"),
                "connections": Key("list", []), "signals": Key("list", []), "events": Key("list", []),
-               "record": Key("table", {})}
+               "record": Key("table", {}), "input_derivatives": Key("bool", False)}
 INSTANCE_SPEC = {"fmu": Key("string", doc="fmu = <name or path of an .fmu>"),
                  "step_multiple": Key("integer", 1, integer_at_least(1)), "parameters": Key("table", {})}
 CONNECTION_SPEC = {"from": Key("string", doc="instance.output"), "to": Key("string", doc="instance.input"),
@@ -264,8 +352,9 @@ RECORD_SPEC = {"signals": Key("list", None)}
 
 def _signal_spec(kind):
     spec = {"to": Key("string", doc="instance.input"), "kind": Key("string")}
-    for a in SIGNAL_KINDS[kind][0]:
-        spec[a] = Key("string" if a in ("file", "column") else "number", REQUIRED)
+    for a in SIGNAL_KINDS[kind][0]:       # values are checked against the input's type when validated
+        spec[a] = Key("string" if a in ("file", "column") else "any" if a in SIGNAL_VALUES[kind] else "number",
+                      REQUIRED)
     return spec
 
 
@@ -298,7 +387,7 @@ def parse_system(d: dict, stop_time, step, output_interval, resolve_fmu=Path, ba
     if problems:
         raise SystemConfigError(problems)
     return System(instances, connections, signals, events, record, top["algorithm"], step, stop_time,
-                  output_interval)
+                  output_interval, input_derivatives=top.get("input_derivatives", False))
 
 
 def _parse_signal(s, j, base, problems):

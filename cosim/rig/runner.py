@@ -65,7 +65,7 @@ class ScenarioSummary:
         self.j_bit = self.j_td = self.t_end = None       # a run that fails before its first point opens nothing
         self.buf = []
 
-    def open(self, names):
+    def open(self, names, types=None):
         self.j_bit = next((j for j, k in enumerate(names) if k == "w_bit" or k.endswith(".w_bit")), None)
         self.j_td = next((j for j, k in enumerate(names) if k == "w_td" or k.endswith(".w_td")), None)
         self.buf, self.t_end = [], None
