@@ -165,7 +165,8 @@ class Execution:
             sl.bind(inst)
 
     def initialize(self):
-        """In initialization mode: constant signals and events at t0, then the connected values in dependency
+        """In initialization mode: constant signals and events at t0, every connected output as the FMUs give it
+        from their start values, then the connected values in dependency
         order (``plan.init``: each group's inputs set from its sources' outputs, then its own outputs read; a
         group that depends on itself iterated to a fixed point), exit initialization, then one pass in the
         step order (inputs, then outputs), so that every input holds its source's output at t0 as the FMUs
@@ -176,6 +177,8 @@ class Execution:
             self.instances[n].set(var, s.args["value"])
         self.apply_events(0)
         by_name = {sl.name: sl for sl in plan.slots}
+        for sl in plan.slots:         # what each FMU outputs from its start values: no input is set from a guess
+            self.get_outputs(sl)
         for names, loop in plan.init:
             self._settle([by_name[n] for n in names], loop, t0)
         for sl in plan.slots:
@@ -201,10 +204,8 @@ class Execution:
             for sl in group:
                 self.set_inputs(sl, t0)
                 self.get_outputs(sl)
-            moved = [(abs(values[p] - b) if isinstance(b, float) else float(values[p] != b), p)
-                     for p, b in zip(pos, before)
-                     if not (values[p] == b or (isinstance(b, float) and
-                                                abs(values[p] - b) <= self.INIT_TOLERANCE * max(1.0, abs(b))))]
+            moved = [(_change(values[p], b), p) for p, b in zip(pos, before)
+                     if _change(values[p], b) > self.INIT_TOLERANCE * max(1.0, _size(b))]
             if not loop or (it and not moved):
                 return
         names = {p: n for n, p in self.plan.index.items()}
@@ -329,6 +330,18 @@ def _steps(x, res):
         return
     res.success = True
     res.message = f"reached t = {res.t_end:g} s in {res.steps} steps"
+
+
+def _change(new, old):
+    """How far a value moved: |new - old| for two Reals, 0 or 1 otherwise; nan counts as moved."""
+    if type(new) is float and type(old) is float:
+        d = abs(new - old)
+        return d if d == d else math.inf
+    return 0.0 if new == old and type(new) is type(old) else 1.0
+
+
+def _size(v):
+    return abs(v) if type(v) is float and v == v else 1.0
 
 
 def _failure(e: CallFailed, t):

@@ -98,43 +98,119 @@ def _components(nodes, edges):
     for v in nodes:
         if v not in index:
             strong(v)
-    out.reverse()
-    return out
+    return _topological(out, edges, nodes)
+
+
+def _topological(comps, edges, nodes):
+    """Components in an order where each comes after those feeding it; ties in declaration order."""
+    of = {n: j for j, (names, _) in enumerate(comps) for n in names}
+    preds = {j: {of[a] for a in nodes for b in edges[a] if of[b] == j and of[a] != j} for j in range(len(comps))}
+    first = {j: min(nodes.index(n) for n in names) for j, (names, _) in enumerate(comps)}
+    done, order = set(), []
+    while len(order) < len(comps):
+        j = min((j for j in preds if j not in done and preds[j] <= done), key=first.get)
+        done.add(j)
+        order.append(comps[j])
+    return order
+
+
+class _Cycle(Exception):
+    def __init__(self, cycle):
+        self.cycle = cycle
 
 
 def order_instances(system: System, infos: dict):
-    """Topological order of the instances by feedthrough connections; SystemConfigError on an algebraic loop."""
+    """Topological order of the instances by feedthrough connections: u before v when u's output feeds an input
+    of v that some output of v depends on directly. Where that instance graph has a cycle, the variables decide:
+    a cycle of variables (output -> connected input -> dependent output -> ...) is an algebraic loop
+    (SystemConfigError naming it); without one, only connections from outputs that themselves depend on an
+    input order the instances (an output without such a dependency is final after its instance's step)."""
+    edges, why = _instance_edges(system, infos, feedthrough_sources_only=False)
+    try:
+        return _dfs_order(system, edges)
+    except _Cycle as c:
+        cycle = c.cycle
+    loop = _variable_loop(system, infos)
+    if loop:
+        raise SystemConfigError([f"algebraic loop through instances {' -> '.join(cycle)}: {' -> '.join(loop)} "
+                                 "(each output depends directly on the input before it: declared output "
+                                 "dependencies)"])
+    edges, why = _instance_edges(system, infos, feedthrough_sources_only=True)
+    try:
+        return _dfs_order(system, edges)
+    except _Cycle as c:
+        vars_ = [v for x, y in zip(c.cycle, c.cycle[1:]) for v in why[(x, y)]]
+        raise SystemConfigError([f"instances {' -> '.join(c.cycle)} feed each other directly through different "
+                                 f"variables ({vars_}); this master refreshes whole instances and cannot order "
+                                 "them"]) from None
+
+
+def _instance_edges(system, infos, feedthrough_sources_only):
     feeds = {n: _direct_inputs(info) for n, info in infos.items()}
-    edges = {n: set() for n in system.instances}
-    why = {}
+    through = {n: {u.variable.name for u in info.md.outputs if u.dependencies is None or u.dependencies}
+               for n, info in infos.items()}
+    edges, why = {n: set() for n in system.instances}, {}
     for c in system.connections:
-        a = c.src.split(".", 1)[0]
+        a, av = c.src.split(".", 1)
         b, bv = c.dst.split(".", 1)
-        if bv in feeds[b]:
+        if bv in feeds[b] and (not feedthrough_sources_only or av in through[a]):
             edges[a].add(b)
             why.setdefault((a, b), []).append(f"{c.src} -> {c.dst}")
+    return edges, why
+
+
+def _dfs_order(system, edges):
+    """A reversed depth-first post-order: every instance after those feeding it; visiting in reverse declaration
+    order keeps the declaration order wherever the edges leave it open. _Cycle on a cycle."""
     order, state = [], {}
 
     def visit(n, stack):
         if state.get(n) == 2:
             return
         if state.get(n) == 1:
-            cyc = stack[stack.index(n):]          # ends with n again: the loop closed
-            vars_ = [v for x, y in zip(cyc, cyc[1:]) for v in why[(x, y)]]
-            raise SystemConfigError([f"algebraic loop through instances {' -> '.join(cyc)}: connections {vars_} "
-                                     "each feed an output directly (declared output dependencies)"])
+            raise _Cycle(stack[stack.index(n):])          # ends with n again: the loop closed
         state[n] = 1
         for m in sorted(edges[n]):
             visit(m, stack + [m])
         state[n] = 2
         order.append(n)
 
-    # a reversed depth-first post-order: every instance after those feeding it directly; visiting in reverse
-    # declaration order keeps the declaration order wherever the edges leave it open
     for n in reversed(list(system.instances)):
         visit(n, [n])
     order.reverse()
     return order
+
+
+def _variable_loop(system, infos):
+    """A cycle of "instance.variable" names through connections and declared output dependencies, or None."""
+    nxt = {}
+    for c in system.connections:
+        nxt.setdefault(c.src, set()).add(c.dst)
+    for n, info in infos.items():
+        inputs = [v.name for v in info.md.modelVariables if v.causality == "input"]
+        for u in info.md.outputs:
+            for d in (inputs if u.dependencies is None else [x.name for x in u.dependencies]):
+                nxt.setdefault(f"{n}.{d}", set()).add(f"{n}.{u.variable.name}")
+    state = {}
+
+    def visit(v, stack):
+        if state.get(v) == 2:
+            return None
+        if state.get(v) == 1:
+            return stack[stack.index(v):]
+        state[v] = 1
+        for w in sorted(nxt.get(v, ())):
+            found = visit(w, stack + [w])
+            if found:
+                return found
+        state[v] = 2
+        return None
+
+    for v in sorted(nxt):
+        found = visit(v, [v])
+        if found:
+            return found
+    return None
 
 
 @dataclass
