@@ -9,6 +9,18 @@ from pathlib import Path
 __all__ = ["main", "entry", "COMMANDS"]
 
 
+def _seconds(text):
+    """argparse type of a time [s]: a finite number > 0."""
+    import math
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0 s, got {text!r}")
+    return v
+
+
 def _build_dir_arg(p):
     from .rig.fmus import BUILD_DIR
     p.add_argument("--build-dir", default=None, help=f"where our FMUs are, built if missing (default: {BUILD_DIR})")
@@ -63,12 +75,13 @@ def _args_run(p):
     p.add_argument("scenario", help="shipped scenario name, a .toml file, an .ssp archive or an unpacked SSP folder")
     _layout_arg(p)
     p.add_argument("--algorithm", choices=list(ALGORITHMS), default=None)
-    p.add_argument("--step", type=float, default=None, help="base communication step [s]")
+    p.add_argument("--step", type=_seconds, default=None,
+                   help="base communication step [s], > 0 and dividing the stop time")
     p.add_argument("--out", default="out", help="output folder (default: out)")
     _build_dir_arg(p)
     p.add_argument("--multiple", action="append", metavar="INSTANCE=M",
                    help="step INSTANCE every M base steps (repeatable)")
-    p.add_argument("--output-interval", type=float, metavar="DT",
+    p.add_argument("--output-interval", type=_seconds, metavar="DT",
                    help="record every DT seconds (a whole multiple of the step; default: the scenario's)")
     p.add_argument("--record", metavar="NAMES",
                    help="comma-separated instance.variable names to record (default: the layout's set)")
@@ -94,7 +107,7 @@ def _cmd_run(a):
     if is_ssp(a.scenario):
         r, summary = run_ssp(a.scenario, out=a.out, step=a.step, algorithm=a.algorithm, plots=not a.no_plot)
         _print_run(r, summary)
-        return 0 if r.success else 1
+        return _exit_code(r)
     sc = load(a.scenario)
     if sc.system is None:
         w = stability_warning(a.layout or sc.layout, a.algorithm or sc.algorithm, a.step or sc.step)
@@ -105,7 +118,30 @@ def _cmd_run(a):
                               build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult,
                               output_interval=a.output_interval, record=record)
     _print_run(r, summary)
+    return _exit_code(r)
+
+
+def _exit_code(r):
+    """0 success, 1 the run failed, 128 + the signal's number when a signal stopped it (130 SIGINT, 143 SIGTERM)."""
+    if r.interrupted:
+        return 128 + int(r.interrupted)
     return 0 if r.success else 1
+
+
+def _args_recover(p):
+    p.add_argument("out", help="the output folder of a run that was killed")
+
+
+def _cmd_recover(a):
+    from .rig.runner import recover
+    if not Path(a.out).is_dir():
+        raise ValueError(f"output folder {a.out} does not exist")
+    files = recover(a.out)
+    for f in files:
+        print(f"recovered {f}")
+    if not files:
+        print(f"{a.out}: nothing to recover (no .part files of a killed run)")
+    return 0
 
 
 def _print_run(r, summary):
@@ -125,6 +161,8 @@ def _print_run(r, summary):
     for p in r.outputs.values():
         for q in (p if isinstance(p, list) else [p]):
             print(f"  wrote {q}")
+    for note in r.notes:
+        print(f"drillsim run: note: {note}", file=sys.stderr)
     if not r.success:
         print(f"drillsim run: {r.message}", file=sys.stderr)
 
@@ -139,7 +177,15 @@ def _cmd_plot(a):
     from .rig.plotting import plot_pair
     if not Path(a.result).is_file():
         raise ValueError(f"result file {a.result} does not exist")
-    d = read_csv(a.result)
+    if Path(a.result).suffix != ".csv":
+        raise ValueError(f"{a.result}: drillsim plot reads the CSV of a run (a .mat file: open it in a Modelica "
+                         "tool or scipy.io.loadmat)")
+    try:
+        d = read_csv(a.result)
+    except (ValueError, UnicodeDecodeError, IndexError) as e:
+        raise ValueError(f"{a.result}: not a result CSV of drillsim run ({e})") from None
+    if "time" not in d or len(d["time"]) == 0:
+        raise ValueError(f"{a.result}: not a result CSV of drillsim run (no \"time\" column or no rows)")
     for p in plot_pair(d, a.out or Path(a.result).with_suffix(""), title=Path(a.result).stem):
         print(f"wrote {p}")
     return 0
@@ -192,7 +238,7 @@ def _args_export_ssp(p):
     p.add_argument("scenario")
     p.add_argument("out")
     _layout_arg(p)
-    p.add_argument("--step", type=float, default=None)
+    p.add_argument("--step", type=_seconds, default=None)
     _build_dir_arg(p)
     p.add_argument("--proxyfmu", action="store_true", help="sources as proxyfmu:// (ecos: one process per instance)")
 
@@ -277,30 +323,57 @@ COMMANDS = {
                  _cmd_modelica),
     "host-env": ("print the environment a C/C++ host needs to run our pythonfmu FMUs", _args_host_env,
                  _cmd_host_env),
+    "recover": ("make the files of a killed run whole (CSV to its last row, MAT header) and rename them",
+                _args_recover, _cmd_recover),
 }
 
 
 def parser():
     ap = argparse.ArgumentParser(prog="drillsim", description="Co-simulation of torsional stick-slip in slender "
-                                 "drilling systems (Sampaio & Weber's rig): FMUs, master, studies.")
+                                 "drilling systems (Sampaio & Weber's rig): FMUs, master, studies.",
+                                 epilog="exit codes: 0 success, 1 the run failed, 2 bad input, 130 interrupted "
+                                        "(SIGINT), 143 terminated (SIGTERM), 129 hung up (SIGHUP)")
+    ap.add_argument("--debug", action="store_true", help="show the Python traceback of an error")
     sub = ap.add_subparsers(dest="cmd", required=True)
     for name, (help_, declare, run) in COMMANDS.items():
         p = sub.add_parser(name, help=help_, description=help_)
+        p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS, help=argparse.SUPPRESS)
         declare(p)
         p.set_defaults(fn=run)
     return ap
 
 
+def _bad_input(e):
+    """The one-line message of an expected failure, or None for an unexpected one."""
+    import zipfile
+    if isinstance(e, OSError) and e.filename is not None:
+        return f"{e.filename}: {e.strerror or e}"
+    if isinstance(e, zipfile.BadZipFile):
+        return f"not a zip archive ({e}); an SSP is a zip file (.ssp) or an unpacked folder"
+    if isinstance(e, (ValueError, OSError)):
+        return str(e)
+    return None
+
+
 def main(argv=None):
+    """Run one subcommand; returns the exit code (docs/errors.md). Expected failures are one message on stderr;
+    a traceback only with --debug."""
     a = parser().parse_args(argv)
     try:
         return a.fn(a)
     except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
+        print(f"drillsim {a.cmd}: interrupted", file=sys.stderr)
         return 130
-    except ValueError as e:
-        print(f"drillsim {a.cmd}: error: {e}", file=sys.stderr)
-        return 2
+    except Exception as e:
+        if a.debug:
+            raise
+        msg = _bad_input(e)
+        if msg is not None:
+            print(f"drillsim {a.cmd}: error: {msg}", file=sys.stderr)
+            return 2
+        print(f"drillsim {a.cmd}: internal error: {type(e).__name__}: {e} (please report it; --debug shows where)",
+              file=sys.stderr)
+        return 1
 
 
 def entry():
@@ -310,6 +383,8 @@ def entry():
     rc = main()
     if "cosim.core.fmi" in sys.modules:
         import os
+        from .core.fmi import remove_extractions
+        remove_extractions()          # os._exit skips the atexit handlers
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(rc or 0)

@@ -151,9 +151,11 @@ def _callbacks():
 
 
 @atexit.register
-def _cleanup():
-    for d in _TMP:
-        shutil.rmtree(d, ignore_errors=True)
+def remove_extractions():
+    """Remove every FMU extraction folder of this process (at exit; a loaded library stays mapped)."""
+    while _TMP:
+        shutil.rmtree(_TMP.pop(), ignore_errors=True)
+    _CACHE.clear()
 
 
 class Instance:

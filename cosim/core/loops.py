@@ -8,7 +8,15 @@ between for the others).
 """
 from __future__ import annotations
 
-__all__ = ["LOOPS", "CallFailed", "fast_loop", "gauss_seidel_loop", "jacobi_loop"]
+__all__ = ["LOOPS", "CallFailed", "Interrupted", "fast_loop", "gauss_seidel_loop", "jacobi_loop"]
+
+
+class Interrupted(Exception):
+    """A signal asked the run to stop (seen between two steps)."""
+
+    def __init__(self, signum):
+        super().__init__(signum)
+        self.signum = signum
 
 
 class CallFailed(Exception):
@@ -25,7 +33,7 @@ def fast_loop(x):
     when they changed (FMI: an input keeps its value until it is set). Long for a reason: everything per step
     is inline (a helper call per instance and step would cost more than the raw FMI call)."""
     plan, values, record, tick = x.plan, x.values, x.record, x.tick
-    t0, h, every, progress = plan.t0, plan.h, plan.every, x.progress
+    t0, h, every, progress, stop = plan.t0, plan.h, plan.every, x.progress, x.stop
     rows = [(sl, sl.c_set, sl.c_step, sl.c_get, sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val, sl.pick, sl.c_out_vr,
              sl.n_out, sl.c_out_val, sl.out_start, sl.out_end) for sl in plan.slots]
     done = 0
@@ -51,8 +59,11 @@ def fast_loop(x):
             done = k + 1
             if not done % every:
                 record(t0 + done * h, done)
-            if progress is not None and not k & 255:
-                tick(k)
+            if not k & 255:
+                if stop[0]:
+                    raise Interrupted(stop[0])
+                if progress is not None:
+                    tick(k)
     finally:
         x.steps = done
 
@@ -63,6 +74,7 @@ def gauss_seidel_loop(x):
     outputs from the inputs at t + h."""
     plan, seq, set_inputs, get_outputs = x.plan, x.plan.slots, x.set_inputs, x.get_outputs
     t0, h, every, progress, record, tick = plan.t0, plan.h, plan.every, x.progress, x.record, x.tick
+    stop = x.stop
     pending = bool(plan.events)
     done = 0
     try:
@@ -85,8 +97,11 @@ def gauss_seidel_loop(x):
             done = k + 1
             if not done % every:
                 record(t1, done)
-            if progress is not None and not k & 255:
-                tick(k)
+            if not k & 255:
+                if stop[0]:
+                    raise Interrupted(stop[0])
+                if progress is not None:
+                    tick(k)
     finally:
         x.steps = done
 
@@ -97,6 +112,7 @@ def jacobi_loop(x):
     others, which see those refreshed outputs."""
     plan, seq, set_inputs, get_outputs = x.plan, x.plan.slots, x.set_inputs, x.get_outputs
     t0, h, every, progress, record, tick = plan.t0, plan.h, plan.every, x.progress, x.record, x.tick
+    stop = x.stop
     done = 0
     try:
         for k in range(plan.n_steps):
@@ -121,8 +137,11 @@ def jacobi_loop(x):
             done = k + 1
             if not done % every:
                 record(t1, done)
-            if progress is not None and not k & 255:
-                tick(k)
+            if not k & 255:
+                if stop[0]:
+                    raise Interrupted(stop[0])
+                if progress is not None:
+                    tick(k)
     finally:
         x.steps = done
 

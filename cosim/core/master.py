@@ -14,11 +14,14 @@ from __future__ import annotations
 import ctypes
 import math
 import operator
+import signal
+import threading
 import time as _time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 from .fmi import STATUS, FmuError, Instance
-from .loops import LOOPS, CallFailed
+from .loops import LOOPS, CallFailed, Interrupted
 from .plan import Plan, compile_plan, order_instances
 from .system import System
 
@@ -36,10 +39,49 @@ class RunResult:
     init_s: float = 0.0        # of which instantiation and initialization (an FMU's first import included) [s]
     outputs: dict = field(default_factory=dict)   # file kind -> path
     ended_by: dict | None = None   # {"instance", "time"} when an FMU ended the run itself
+    interrupted: int = 0           # the signal that stopped the run (SIGINT, SIGTERM, SIGHUP), else 0
+    notes: list = field(default_factory=list)      # what the user should know about the files
 
 
 class InitLoopError(RuntimeError):
     """The connected values of a loop of instances did not settle in initialization mode."""
+
+
+class NonFinite(RuntimeError):
+    """A connected or recorded Real output is NaN or infinite."""
+
+    def __init__(self, name, value, t):
+        self.name, self.value, self.t = name, value, t
+        super().__init__(f"{name} = {value} at t = {t:.6g} s: a non-finite value (the run stopped; the results "
+                         "up to the previous recorded point are written)")
+
+
+# the signal that asked the running master to stop (0: none); the loops look at it every 256 steps, so that no
+# KeyboardInterrupt is ever raised inside an FMU's own (Python) code
+STOP = [0]
+STOP_SIGNALS = tuple(getattr(signal, n) for n in ("SIGINT", "SIGTERM", "SIGHUP") if hasattr(signal, n))
+
+
+@contextmanager
+def stop_on_signals():
+    """While a run is on: SIGINT, SIGTERM and SIGHUP set :data:`STOP` (a second of the same signal raises
+    KeyboardInterrupt, for an FMU that hangs). Only in the main thread (Python's rule for signal handlers)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if STOP[0] == signum:
+            raise KeyboardInterrupt
+        STOP[0] = signum
+
+    STOP[0] = 0
+    old = {sig: signal.signal(sig, handler) for sig in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
 
 
 class Execution:
@@ -52,6 +94,7 @@ class Execution:
         self.instances = {}
         self.steps = 0
         self.event_pos = 0
+        self.stop = STOP
         self.t_wall0 = self.t_progress = _time.perf_counter()
 
     # --- calls the loops make -------------------------------------------------------------------------------
@@ -230,11 +273,23 @@ class Execution:
                 return [values[x] if kind == "v" else self.instances[x.split(".", 1)[0]].get(x.split(".", 1)[1])
                         for kind, x in plan.record_cols]
 
+        reals = [(sl.out_start, sl.rec_end) for sl in plan.slots if sl.rec_end > sl.out_start]
+        got = [j + 1 for j, ((kind, _), typ) in enumerate(zip(plan.record_cols, plan.record_types))
+               if kind == "get" and typ == "Real"]
+        names = {p: n for n, p in plan.index.items()}
+
         def record(t, k=0):
             for sl in to_read:
                 if k % sl.m == 0:
                     get_recorded(sl)
             row = (t, *pick(values))
+            for a, b in reals:          # every connected and recorded Real output finite (sum: one pass in C)
+                z = sum(values[a:b])
+                if z - z != 0:
+                    _check_finite(values, a, b, names, t)
+            for j in got:
+                if not math.isfinite(row[j]):
+                    raise NonFinite(plan.record[j - 1], row[j], t)
             for w in writers:
                 w.row(row)
         self.record, self._pick = record, pick
@@ -284,6 +339,13 @@ def run(system: System, writers=(), progress=None) -> RunResult:
     x = Execution(plan, infos, system, writers, progress)
     res = RunResult(False, "", plan.t0, 0, 0.0)
     opened = []
+    with stop_on_signals():
+        _run(x, res, opened)
+    return res
+
+
+def _run(x, res, opened):
+    plan = x.plan
     try:
         x.instantiate()
         x.initialize()
@@ -298,16 +360,20 @@ def run(system: System, writers=(), progress=None) -> RunResult:
         res.message = str(res.error)
     except FmuError as e:
         res.error, res.message = e, str(e)
-    except InitLoopError as e:
+    except (InitLoopError, NonFinite) as e:
         res.message = str(e)
+    except Interrupted as e:
+        res.interrupted = e.signum
+        res.message = (f"interrupted by {signal.Signals(e.signum).name} at t = {res.t_end:g} s; the results up to "
+                       "then are written")
     except KeyboardInterrupt:
-        res.message = f"interrupted by the user at t = {res.t_end:g} s; results up to then are written"
+        res.interrupted = signal.SIGINT
+        res.message = f"interrupted by the user at t = {res.t_end:g} s; the results up to then are written"
     finally:
         for w in opened:
             w.close()
         x.terminate(res.success)
         res.wall_s = _time.perf_counter() - x.t_wall0
-    return res
 
 
 def _steps(x, res):
@@ -330,6 +396,12 @@ def _steps(x, res):
         return
     res.success = True
     res.message = f"reached t = {res.t_end:g} s in {res.steps} steps"
+
+
+def _check_finite(values, a, b, names, t):
+    for p in range(a, b):
+        if not math.isfinite(values[p]):
+            raise NonFinite(names[p], values[p], t)
 
 
 def _change(new, old):

@@ -14,12 +14,15 @@ from __future__ import annotations
 import json
 import math
 import operator
+import os
+import struct
+import time as _time
 from pathlib import Path
 
 import numpy as np
 
 __all__ = ["write_csv", "read_csv", "write_summary", "CsvWriter", "MatWriter", "MemoryWriter", "DecimatedBuffer",
-           "columns_of"]
+           "columns_of", "repair_mat", "repair_csv"]
 
 
 def write_csv(path, data: dict, columns=None):
@@ -60,11 +63,24 @@ def _clean(o):
 
 
 def write_summary(path, summary: dict):
-    """Write a JSON summary (non-finite numbers become null)."""
+    """Write a JSON summary (non-finite numbers become null), atomically: under a temporary name, then renamed."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    tmp = path.with_name(f".{path.name}.part")
+    tmp.write_text(json.dumps(_clean(summary), indent=2) + "\n")
+    os.replace(tmp, path)
     return path
+
+
+def repair_csv(path):
+    """Cut a CSV of :class:`CsvWriter` back to its last complete row (a run killed while writing). Returns the
+    number of data rows."""
+    path = Path(path)
+    with open(path, "r+b") as f:
+        data = f.read()
+        end = data.rfind(b"\n") + 1
+        f.truncate(end)
+    return max(data[:end].count(b"\n") - 1, 0)
 
 
 # numpy types of the FMI types, as fmpy.simulate_fmu gives them
@@ -169,7 +185,26 @@ class DecimatedBuffer:
 _FORMATS = {"Boolean": lambda v: "1" if v else "0", "String": lambda v: '"' + v.replace('"', '""') + '"'}
 
 
-class CsvWriter:
+class _Chunked:
+    """Rows gather in memory and reach the file in whole-row chunks, one ``write`` call each (unbuffered), at
+    least every ``FLUSH_S`` of wall time and every ``CHUNK`` rows: a killed run's file ends at a row boundary,
+    at most about a second behind."""
+    FLUSH_S = 0.5
+    CHUNK = 4096
+
+    def _start(self, f):
+        self.f, self.parts, self.t_flush = f, [], _time.perf_counter()
+
+    def _due(self):
+        return len(self.parts) >= self.CHUNK or _time.perf_counter() - self.t_flush > self.FLUSH_S
+
+    def _write(self, data):
+        view = memoryview(data)
+        while view:
+            view = view[self.f.write(view):]
+
+
+class CsvWriter(_Chunked):
     """Streams rows to a CSV in the cross-check layout (quoted names, ``time`` first, 17 digits)."""
 
     def __init__(self, path):
@@ -177,34 +212,47 @@ class CsvWriter:
 
     def open(self, names, types=None):
         """Reals and Integers as numbers (``repr``: the shortest exact form), Booleans as 0 or 1, Strings quoted
-        (a quote inside doubled), as FMPy writes them."""
+        (a quote inside doubled)."""
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.f = open(self.path, "w", newline="\n", buffering=1 << 20)
-        self.f.write(",".join(f'"{n}"' for n in names) + "\n")
+        self._start(open(self.path, "wb", buffering=0))
+        self._write((",".join(f'"{n}"' for n in names) + "\n").encode())
         self.n = 0
         if any(t in ("Boolean", "String") for t in types or ()):
-            fmt = [_FORMATS.get(t, repr) for t in types]
-            write = self.f.write
+            fmt, parts = [_FORMATS.get(t, repr) for t in types], self.parts
 
             def row(values):
-                write(",".join([f(v) for f, v in zip(fmt, values)]) + "\n")
+                parts.append(",".join([f(v) for f, v in zip(fmt, values)]))
                 self.n += 1
+                if self._due():
+                    self.flush()
             self.row = row
 
     def row(self, values):
-        self.f.write(",".join(map(repr, values)) + "\n")
+        self.parts.append(",".join(map(repr, values)))
         self.n += 1
+        if self._due():
+            self.flush()
+
+    def flush(self):
+        if self.parts:
+            self._write(("\n".join(self.parts) + "\n").encode())
+            self.parts.clear()
+        self.t_flush = _time.perf_counter()
 
     def close(self):
+        self.flush()
         self.f.close()
 
 
-class MatWriter:
+class MatWriter(_Chunked):
     """Streams a MAT v4 file in the Modelica result layout (``Aclass`` = Atrajectory / 1.1 / binTrans, ``name``,
     ``description``, ``dataInfo``, ``data_1``, ``data_2``) that Dymola, OpenModelica and scipy.io.loadmat read.
 
     With binTrans, ``data_2`` is stored as (variables x time points), column-major: each time point is one
-    contiguous record, so rows are appended as they come and the column count is patched at the end.
+    contiguous record, so rows are appended as they come. After each chunk of rows the headers of ``data_1``
+    (first and last time) and ``data_2`` (its column count) are rewritten in place: the file on disk is a
+    complete MAT file after every chunk (a kill between the two writes leaves rows past the header's count,
+    which :func:`repair_mat` trims).
     """
 
     def __init__(self, path, descriptions=None):
@@ -212,27 +260,22 @@ class MatWriter:
         self.descriptions = descriptions or {}
 
     @staticmethod
-    def _header(f, mopt, mrows, ncols, name):
-        import struct
+    def _header(mopt, mrows, ncols, name):
         nb = name.encode() + b"\0"
-        f.write(struct.pack("<5i", mopt, mrows, ncols, 0, len(nb)))
-        f.write(nb)
+        return struct.pack("<5i", mopt, mrows, ncols, 0, len(nb)) + nb
 
-    def _text(self, f, name, strings):
-        import numpy as np
+    def _text(self, name, strings):
         width = max(1, max(len(s) for s in strings))
         a = np.zeros((width, len(strings)), dtype=np.uint8)   # transposed: one string per column
         for j, s in enumerate(strings):
             b = s.encode("ascii", "replace")
             a[:len(b), j] = np.frombuffer(b, dtype=np.uint8)
             a[len(b):, j] = ord(" ")
-        self._header(f, 51, a.shape[0], a.shape[1], name)
-        f.write(a.T.tobytes())     # column-major of (width x n): each column is one string
+        return self._header(51, a.shape[0], a.shape[1], name) + a.T.tobytes()  # each column one string
 
     def open(self, names, types=None):
         """A MAT file holds numbers: String columns are left out (``skipped`` names them); Integers and
         Booleans are stored as doubles."""
-        import numpy as np
         self.path.parent.mkdir(parents=True, exist_ok=True)
         types = list(types or ["Real"] * len(names))
         keep = [j for j, t in enumerate(types) if t != "String"]
@@ -241,42 +284,70 @@ class MatWriter:
             pick, plain = operator.itemgetter(*keep), self.row
             self.row = (lambda values: plain((values[0],))) if len(keep) == 1 else \
                 (lambda values: plain(pick(values)))
-        names = [names[j] for j in keep]
-        self.names = list(names)
-        f = self.f = open(self.path, "wb")
-        self._text(f, "Aclass", ["Atrajectory", "1.1", "", "binTrans"])
-        self._text(f, "name", self.names)
-        self._text(f, "description", [self.descriptions.get(n, "Time in [s]" if n == "time" else "")
-                                      for n in self.names])
+        self.names = [names[j] for j in keep]
         info = np.zeros((4, len(self.names)), dtype=np.int32)
         info[:, 0] = (0, 1, 0, -1)
         for j in range(1, len(self.names)):
             info[:, j] = (2, j + 1, 0, -1)
-        self._header(f, 20, 4, len(self.names), "dataInfo")
-        f.write(info.T.astype("<i4").tobytes())
-        self._d1_pos = f.tell()
-        self._header(f, 0, 1, 2, "data_1")
-        f.write(np.zeros(2, dtype="<f8").tobytes())
-        self._d2_pos = f.tell()
-        self._header(f, 0, len(self.names), 0, "data_2")
+        head = (self._text("Aclass", ["Atrajectory", "1.1", "", "binTrans"]) + self._text("name", self.names) +
+                self._text("description", [self.descriptions.get(n, "Time in [s]" if n == "time" else "")
+                                           for n in self.names]) +
+                self._header(20, 4, len(self.names), "dataInfo") + info.T.astype("<i4").tobytes())
+        self._d1_pos = len(head)
+        self._d2_pos = self._d1_pos + len(self._header(0, 1, 2, "data_1")) + 16
+        self._start(open(self.path, "wb", buffering=0))
         self.n = 0
         self.t0 = self.t1 = 0.0
-        import struct
+        self._write(head + self._heads())
         self._pack = struct.Struct(f"<{len(self.names)}d").pack
+
+    def _heads(self):
+        return (self._header(0, 1, 2, "data_1") + struct.pack("<2d", self.t0, self.t1) +
+                self._header(0, len(self.names), self.n, "data_2"))
 
     def row(self, values):
         if self.n == 0:
             self.t0 = float(values[0])
         self.t1 = float(values[0])
-        self.f.write(self._pack(*values))
+        self.parts.append(self._pack(*values))
         self.n += 1
+        if self._due():
+            self.flush()
+
+    def flush(self):
+        if self.parts:
+            self._write(b"".join(self.parts))
+            self.parts.clear()
+            os.pwrite(self.f.fileno(), self._heads(), self._d1_pos)
+        self.t_flush = _time.perf_counter()
 
     def close(self):
-        import struct
-        f = self.f
-        f.seek(self._d1_pos)
-        self._header(f, 0, 1, 2, "data_1")
-        f.write(struct.pack("<2d", self.t0, self.t1))
-        f.seek(self._d2_pos)
-        self._header(f, 0, len(self.names), self.n, "data_2")
-        f.close()
+        self.flush()
+        self.f.close()
+
+
+def repair_mat(path):
+    """Make a MAT file of :class:`MatWriter` whole again after its writer was killed: the column count of
+    ``data_2`` set to the complete rows on disk, a torn last row cut, the times of ``data_1`` from the first and
+    last row. Returns the number of rows."""
+    path = Path(path)
+    with open(path, "r+b") as f:
+        data = f.read()
+        pos = 0
+        while pos < len(data):
+            mopt, mrows, ncols, _, nlen = struct.unpack_from("<5i", data, pos)
+            name = data[pos + 20:pos + 20 + nlen - 1].decode()
+            body = pos + 20 + nlen
+            size = {0: 8, 20: 4, 51: 1}[mopt]
+            if name == "data_1":
+                d1 = pos
+            if name == "data_2":
+                n = (len(data) - body) // (8 * mrows)
+                f.truncate(body + n * 8 * mrows)
+                rows = np.frombuffer(data, "<f8", count=n * mrows, offset=body).reshape(n, mrows)
+                t0, t1 = (rows[0, 0], rows[-1, 0]) if n else (0.0, 0.0)
+                os.pwrite(f.fileno(), MatWriter._header(0, 1, 2, "data_1") + struct.pack("<2d", t0, t1), d1)
+                os.pwrite(f.fileno(), MatWriter._header(0, mrows, n, "data_2"), pos)
+                return n
+            pos = body + mrows * ncols * size
+    raise ValueError(f"{path}: no data_2 matrix: not a result file of drillsim")

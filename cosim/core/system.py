@@ -211,6 +211,12 @@ class System:
             if not is_whole_multiple(self.output_interval, self.step):
                 problems.append(f"output_interval {self.output_interval} s must be a whole multiple of the step "
                                 f"{self.step} s")
+            elif self.output_interval > self.stop_time - self.start_time + 1e-12:
+                problems.append(f"output_interval {self.output_interval} s is longer than the run "
+                                f"({self.stop_time - self.start_time:g} s): only the first point would be recorded")
+        dup = sorted({r for r in self.record or [] if (self.record or []).count(r) > 1})
+        if dup:
+            problems.append(f"record names {dup} more than once; each variable is recorded once")
         return problems
 
     def _check_instance(self, n, inst, problems):

@@ -127,7 +127,7 @@ def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=N
     record = [f"{plant}.{v}" for v in ("w_td", "w_bit", "twist", "tau_fric", "stuck")] + parts.record + \
         ["bit.tau", "bit.active"] + (["pi.y"] if "pi" in parts.instances else [])
     return System(parts.instances, parts.connections, parts.signals, [], record, algorithm or sc.algorithm,
-                  step or sc.step, sc.stop_time, sc.output_interval)
+                  sc.step if step is None else step, sc.stop_time, sc.output_interval)
 
 
 def coupling_limits(path=COUPLING_LIMITS) -> dict:

@@ -6,8 +6,12 @@ the metrics of what did run.
 """
 from __future__ import annotations
 
+import fcntl
+import json
 import math
+import os
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from fmu_build.physics.metrics import StickSlipStats
@@ -19,7 +23,63 @@ from .fmus import ensure_fmus, fmu_path
 from .layouts import system_from_scenario
 from .scenario import Scenario, load
 
-__all__ = ["run_scenario", "system_for", "ScenarioSummary", "timing", "run_to_files", "run_summary", "is_ssp"]
+__all__ = ["run_scenario", "system_for", "ScenarioSummary", "timing", "run_to_files", "run_summary", "is_ssp",
+           "output_folder", "recover", "OUTPUT_KINDS"]
+
+# the files of one run <out>/<name>...: written as .<file>.part and renamed when the run ends
+OUTPUT_KINDS = {"csv": ".csv", "mat": ".mat", "summary": "_summary.json", "speed": "_speed.png",
+                "torque": "_torque.png"}
+LOCK = ".drillsim.lock"
+
+
+@contextmanager
+def output_folder(out):
+    """Hold the output folder for one run: refused (ValueError naming the pid) while another run holds it. The
+    lock is the operating system's (flock): it ends with the process, also when the process is killed."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"output folder {out} is a file; give --out a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        f = open(out / LOCK, "a+")
+    except OSError as e:
+        raise ValueError(f"output folder {out} cannot be written: {e.strerror or e}") from None
+    try:
+        fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        f.seek(0)
+        pid = f.read().strip() or "unknown"
+        f.close()
+        raise ValueError(f"output folder {out} is in use by another drillsim run (pid {pid}); wait for it to end "
+                         "or choose another --out") from None
+    f.seek(0)
+    f.truncate()
+    f.write(str(os.getpid()))
+    f.flush()
+    try:
+        yield out
+    finally:
+        f.close()
+
+
+def _part(path):
+    return path.with_name(f".{path.name}.part")
+
+
+def recover(out):
+    """After a run was killed (SIGKILL, power loss): make its .part files whole (the CSV cut to its last complete
+    row, the MAT header set to the rows on disk) and give them their final names. Returns the files recovered."""
+    done = []
+    with output_folder(out) as d:
+        for p in sorted(d.glob(".*.part")):
+            final = p.with_name(p.name[1:-len(".part")])
+            if final.suffix == ".csv":
+                res.repair_csv(p)
+            elif final.suffix == ".mat":
+                res.repair_mat(p)
+            os.replace(p, final)
+            done.append(final)
+    return done
 
 
 def is_ssp(path) -> bool:
@@ -38,11 +98,14 @@ def timing(r: RunResult, start_time):
 def system_for(sc: Scenario, layout=None, algorithm=None, step=None, build_dir=None, step_multiples=None):
     """The system of a scenario: its own ``[system]`` table, or its rig cut by a layout."""
     if sc.system is not None:
-        s = parse_system(sc.system, sc.stop_time, step or sc.step, sc.output_interval,
+        s = parse_system(sc.system, sc.stop_time, sc.step if step is None else step, sc.output_interval,
                          resolve_fmu=lambda ref: fmu_path(ref, build_dir), base=Path(sc.source).parent)
         if algorithm:
             s.algorithm = algorithm
         for n, m in (step_multiples or {}).items():
+            if n not in s.instances:
+                raise ValueError(f"--multiple {n}={m}: {sc.name} has no instance {n!r}; its instances: "
+                                 f"{sorted(s.instances)}")
             s.instances[n].step_multiple = m
         return s
     s = system_from_scenario(sc, layout, algorithm, step, build_dir, step_multiples)
@@ -105,6 +168,7 @@ class ScenarioSummary:
 
 def run_summary(r: RunResult, system, head: dict):
     return {**head, "success": r.success, "message": r.message, "t_end": r.t_end, "steps": r.steps,
+            "ended_by": r.ended_by, "interrupted": r.interrupted or None, "notes": list(r.notes),
             "wall_s": round(r.wall_s, 3), **timing(r, system.start_time),
             "algorithm": system.algorithm, "step": system.step,
             "instances": {n: {"fmu": str(i.fmu), "step_multiple": i.step_multiple}
@@ -117,10 +181,11 @@ def run_summary(r: RunResult, system, head: dict):
 def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None, build_dir=None,
                  plots=True, log=print, progress=True, step_multiples=None, output_interval=None, record=None,
                  keep=False, stop_time=None):
-    """Run a scenario through the master; write <out>/<name>.csv,
-    .mat, _summary.json and the PNG pair. ``output_interval`` [s] (a whole multiple of the step) and ``record``
-    (``instance.variable`` names) replace the scenario's, and so does ``stop_time`` [s]. ``keep``: also keep every recorded row in memory
-    (``r.outputs["data"]``, a numpy structured array). Returns (RunResult, summary dict)."""
+    """Run a scenario through the master; write <out>/<name>.csv, .mat, _summary.json and the PNG pair (each
+    under a temporary name until the run ends). ``output_interval`` [s] (a whole multiple of the step) and
+    ``record`` (``instance.variable`` names) replace the scenario's, and so does ``stop_time`` [s]. ``keep``:
+    also keep every recorded row in memory (``r.outputs["data"]``, a numpy structured array). Returns
+    (RunResult, summary dict)."""
     sc = load(name_or_path)
     if sc.system is None:
         ensure_fmus(build_dir, log)
@@ -131,37 +196,75 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
         system.stop_time = float(stop_time)
     if record:
         system.record = list(record)
-    stem = Path(out) / sc.name
-    summary_sink = ScenarioSummary(sc, system.stop_time)
-    r, sinks = run_to_files(system, stem, progress, [summary_sink], keep)
-    summary = {**run_summary(r, system, {"scenario": sc.name}), **summary_sink.metrics()}
-    r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
-    if plots and r.steps:
-        from .plotting import plot_pair
-        buf = sinks["plot"]
-        d = buf.data()
-        env = buf.envelope()
-        r.outputs["plots"] = plot_pair(d, stem, title=f"{sc.name} ({system.algorithm}, h = {system.step:g} s): "
-                                                      f"{sc.title}", windows=_windows(env[1] if env else d, sc),
-                                       envelope=env)
+    _check_windows(sc, system)
+    with output_folder(out):
+        stem = Path(out) / sc.name
+        _warn_other_source(stem, sc, log)
+        summary_sink = ScenarioSummary(sc, system.stop_time)
+        r, sinks = run_to_files(system, stem, progress, [summary_sink], keep)
+        summary = {**run_summary(r, system, {"scenario": sc.name, "source": str(sc.source)}),
+                   **summary_sink.metrics(), "files": [str(p) for p in r.outputs.values() if isinstance(p, Path)]}
+        if plots and r.steps:
+            from .plotting import plot_pair
+            buf = sinks["plot"]
+            d, env = buf.data(), buf.envelope()
+            r.outputs["plots"] = plot_pair(d, stem, title=f"{sc.name} ({system.algorithm}, h = {system.step:g} "
+                                                          f"s): {sc.title}", windows=_windows(env[1] if env else d, sc),
+                                           envelope=env)
+            summary["files"] += [str(p) for p in r.outputs["plots"]]
+        summary["files"].append(str(Path(f"{stem}_summary.json")))
+        r.outputs["summary"] = res.write_summary(Path(f"{stem}_summary.json"), summary)
     return r, summary
 
 
+def _check_windows(sc, system):
+    """A J1 torque window that starts after the run's end would never act: refused."""
+    late = [(a, b) for a, b in sc.bit_kind.windows(sc.bit_torque) if a >= system.stop_time] if sc.system is None \
+        else []
+    if late:
+        raise ValueError(f"{sc.name}: J1 torque window(s) {late} s start at or after the stop time "
+                         f"{system.stop_time:g} s and would never act; shorten them or run longer")
+
+
+def _warn_other_source(stem, sc, log):
+    """Two scenario files with one name write the same files: say so when this run replaces the other's."""
+    old = Path(f"{stem}_summary.json")
+    try:
+        prev = json.loads(old.read_text()).get("source")
+    except (OSError, ValueError):
+        return
+    if prev and Path(prev).resolve() != Path(sc.source).resolve():
+        log(f"drillsim run: warning: {stem}.* held the results of {prev} (also named {sc.name!r}); this run of "
+            f"{sc.source} replaces them (give --out another folder to keep both)")
+
+
 def run_to_files(system, stem, progress, extra=(), keep=False):
-    """Run with the CSV and MAT writers, a plot buffer (and every row in memory with ``keep``)."""
+    """Run with the CSV and MAT writers, a plot buffer (and every row in memory with ``keep``). The files are
+    written as .<name>.part and renamed when the run ends (success, failure or interrupt); an older run's files
+    of this name are removed first, so none can pass for this run's."""
+    stem = Path(stem)
+    if stem.is_dir():
+        raise ValueError(f"output path {stem} is a folder; the results go to {stem}.csv and so on")
+    for kind, suffix in OUTPUT_KINDS.items():
+        Path(f"{stem}{suffix}").unlink(missing_ok=True)
     csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")
-    for old in (csv_path, mat_path, Path(f"{stem}_summary.json"), Path(f"{stem}_speed.png"),
-                Path(f"{stem}_torque.png")):
-        old.unlink(missing_ok=True)          # an older run's files must not pass for this run's
     sinks = {"plot": res.DecimatedBuffer(max_points=20000)}
     if keep:
         sinks["memory"] = res.MemoryWriter()
     bar = _Progress() if progress else None
-    r = run(system, writers=[res.CsvWriter(csv_path), res.MatWriter(mat_path), *sinks.values(), *extra],
-            progress=bar)
+    mat = res.MatWriter(_part(mat_path))
+    try:
+        r = run(system, writers=[res.CsvWriter(_part(csv_path)), mat, *sinks.values(), *extra], progress=bar)
+    finally:
+        for p in (csv_path, mat_path):
+            if _part(p).exists():
+                os.replace(_part(p), p)
     if bar:
         bar.done()
     r.outputs = {k: p for k, p in (("csv", csv_path), ("mat", mat_path)) if p.exists()}
+    if getattr(mat, "skipped", None):
+        r.notes.append(f"the MAT file holds numbers only: it leaves out the String columns {mat.skipped} (they are "
+                       "in the CSV)")
     if keep:
         r.outputs["data"] = sinks["memory"].array()
     return r, sinks

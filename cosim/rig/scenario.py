@@ -211,9 +211,15 @@ def load(name_or_path) -> Scenario:
     """Load and validate a scenario by shipped name or file path."""
     path = scenario_path(name_or_path)
     try:
-        data = tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:
         raise ScenarioError(str(path), [f"not valid TOML: {e}"]) from None
+    except UnicodeDecodeError as e:
+        raise ScenarioError(str(path), [f"not a text file: byte {e.object[e.start]:#04x} at position {e.start} is "
+                                        "not UTF-8 (a scenario is a TOML file)"]) from None
+    except IsADirectoryError:
+        raise ScenarioError(str(path), ["is a folder, not a scenario file (an unpacked SSP folder holds "
+                                        "SystemStructure.ssd)"]) from None
     return parse(data, path)
 
 
