@@ -146,14 +146,16 @@ def _cmd_recover(a):
 
 def _print_run(r, summary):
     if summary.get("diverged"):
-        print("drillsim run: warning: the top-drive speed left w_ref +- 1 rad/s: the co-simulation diverged "
-              "(smaller step, or another layout; docs/coupling.md)", file=sys.stderr)
+        print("drillsim run: warning: the top-drive speed left w_ref +- 1 rad/s after the first second: either the "
+              "co-simulation diverged (a step too large for the layout: docs/coupling.md) or the rig stalled (a "
+              "load the top drive cannot turn); see the plots. The run itself succeeded (docs/errors.md)",
+              file=sys.stderr)
     rt, srt = summary.get("real_time_factor"), summary.get("steps_real_time_factor")
     if rt and r.success:
         print(f"{summary.get('scenario') or summary.get('ssp')}: {r.message} ({r.wall_s:.2f} s wall, {rt:.0f}x real "
               f"time" + (f"; {r.init_s:.2f} s of it loading and initializing the FMUs, the steps {srt:.0f}x)"
                          if srt else ")"))
-    if summary.get("onset") is not None:
+    if summary.get("onset") is not None and summary["onset"] == summary["onset"]:
         print(f"  onset {summary['onset']:.3f} s")
     for k, w in summary.get("windows", {}).items():
         print(f"  {k:12s} [{w['t0']:g}, {w['t1']:g}] s: severity {w['severity']:.3f}, stick fraction "

@@ -196,12 +196,13 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
         system.stop_time = float(stop_time)
     if record:
         system.record = list(record)
-    _check_windows(sc, system)
+    notes = _check_windows(sc, system)
     with output_folder(out):
         stem = Path(out) / sc.name
-        _warn_other_source(stem, sc, log)
+        notes += _other_source(stem, sc)
         summary_sink = ScenarioSummary(sc, system.stop_time)
         r, sinks = run_to_files(system, stem, progress, [summary_sink], keep)
+        r.notes[:0] = notes
         summary = {**run_summary(r, system, {"scenario": sc.name, "source": str(sc.source)}),
                    **summary_sink.metrics(), "files": [str(p) for p in r.outputs.values() if isinstance(p, Path)]}
         if plots and r.steps:
@@ -218,24 +219,28 @@ def run_scenario(name_or_path, out="out", layout=None, algorithm=None, step=None
 
 
 def _check_windows(sc, system):
-    """A J1 torque window that starts after the run's end would never act: refused."""
+    """A J1 torque window that starts after the run's end would never act: refused. An analysis window that
+    ends after it is not evaluated: a note."""
     late = [(a, b) for a, b in sc.bit_kind.windows(sc.bit_torque) if a >= system.stop_time] if sc.system is None \
         else []
     if late:
         raise ValueError(f"{sc.name}: J1 torque window(s) {late} s start at or after the stop time "
                          f"{system.stop_time:g} s and would never act; shorten them or run longer")
+    return [f"analysis window {k} [{a:g}, {b:g}] s ends after the stop time {system.stop_time:g} s: not evaluated"
+            for k, (a, b) in sc.windows.items() if b > system.stop_time + 1e-9]
 
 
-def _warn_other_source(stem, sc, log):
-    """Two scenario files with one name write the same files: say so when this run replaces the other's."""
+def _other_source(stem, sc):
+    """Two scenario files with one name write the same files: a note when this run replaces the other's."""
     old = Path(f"{stem}_summary.json")
     try:
         prev = json.loads(old.read_text()).get("source")
-    except (OSError, ValueError):
-        return
+    except (OSError, ValueError, AttributeError):
+        return []
     if prev and Path(prev).resolve() != Path(sc.source).resolve():
-        log(f"drillsim run: warning: {stem}.* held the results of {prev} (also named {sc.name!r}); this run of "
-            f"{sc.source} replaces them (give --out another folder to keep both)")
+        return [f"{stem}.* held the results of {prev} (also named {sc.name!r}); this run of {sc.source} replaced "
+                "them (give --out another folder to keep both)"]
+    return []
 
 
 def run_to_files(system, stem, progress, extra=(), keep=False):

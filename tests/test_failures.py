@@ -1,0 +1,201 @@
+"""Every failure ends in one clear message, with the host alive and the files true (issue 11): through the
+command line as users run it, in subprocesses (signals, a kill, two runs on one folder). Each checks the exit
+code, that the message names the thing, and that the files read back with fmpy.util.read_csv and
+scipy.io.loadmat, holding what the summary says."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy.util import read_csv
+from scipy.io import loadmat
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def drillsim(*args, cwd, fmudir, timeout=300):
+    env = {**os.environ, "DRILLSIM_FMU_DIR": str(fmudir)}
+    return subprocess.run([sys.executable, "-m", "cosim.cli", *map(str, args)], cwd=cwd, env=env,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def start(*args, cwd, fmudir):
+    env = {**os.environ, "DRILLSIM_FMU_DIR": str(fmudir)}
+    return subprocess.Popen([sys.executable, "-m", "cosim.cli", *map(str, args)], cwd=cwd, env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def long_scenario(d, stop=3600.0):
+    text = (ROOT / "cosim/rig/scenarios/baseline.toml").read_text().replace("stop_time = 40.0",
+                                                                         f"stop_time = {stop}")
+    p = d / "long.toml"
+    p.write_text(text.replace('name = "baseline"', 'name = "long"'))
+    return p
+
+
+def wait_for_rows(path, size, proc, limit=60.0):
+    t = time.time()
+    while time.time() - t < limit:
+        if path.exists() and path.stat().st_size > size:
+            return
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.05)
+    raise AssertionError(f"{path} did not grow past {size} bytes in {limit} s")
+
+
+def mat_rows(path):
+    d = loadmat(str(path))
+    return d["data_2"]
+
+
+def check_files(out, name, summary):
+    """CSV and MAT read back, agree with each other and with the summary's t_end."""
+    csv = read_csv(str(out / f"{name}.csv"))
+    mat = mat_rows(out / f"{name}.mat")
+    assert mat.shape[1] == len(csv), (mat.shape, len(csv))
+    np.testing.assert_array_equal(mat[0], csv["time"])
+    assert csv["time"][-1] <= summary["t_end"] + 1e-9
+    return csv
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143), (signal.SIGHUP, 129)])
+def test_signal_stops_at_last_good_point_with_files_closed(tmp_path, fmudir, sig, code):
+    sc = long_scenario(tmp_path)
+    p = start("run", sc, "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir)
+    wait_for_rows(tmp_path / "o" / ".long.csv.part", 50_000, p)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    assert p.returncode == code, (out, err)
+    assert "Traceback" not in err and "fmi2DoStep" not in err
+    assert f"interrupted by {signal.Signals(sig).name} at t = " in err
+    summary = json.loads((tmp_path / "o" / "long_summary.json").read_text())
+    assert summary["success"] is False and summary["interrupted"] == int(sig)
+    csv = check_files(tmp_path / "o", "long", summary)
+    assert summary["t_end"] - csv["time"][-1] < 0.01 + 1e-9          # the last good point is recorded
+    assert not list((tmp_path / "o").glob(".*.part"))                 # renamed on the interrupt too
+
+
+@pytest.mark.slow
+def test_sigkill_leaves_whole_rows_and_recover_makes_the_files_whole(tmp_path, fmudir):
+    sc = long_scenario(tmp_path)
+    p = start("run", sc, "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir)
+    part = tmp_path / "o" / ".long.csv.part"
+    wait_for_rows(part, 20_000, p)
+    s0 = part.stat().st_size
+    time.sleep(1.2)
+    s1 = part.stat().st_size
+    assert s1 > s0            # rows reach the disk at least every second of wall time
+    p.kill()
+    p.wait()
+    assert part.read_bytes().endswith(b"\n")                          # no torn last row
+    r = drillsim("recover", "o", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 0 and "recovered o/long.csv" in r.stdout and "recovered o/long.mat" in r.stdout
+    csv = read_csv(str(tmp_path / "o" / "long.csv"))
+    mat = mat_rows(tmp_path / "o" / "long.mat")
+    n = min(mat.shape[1], len(csv))
+    assert n > 100 and abs(mat.shape[1] - len(csv)) <= 8192        # each is whole; they flush separately
+    np.testing.assert_array_equal(mat[0][:n], csv["time"][:n])
+
+
+@pytest.mark.slow
+def test_an_output_folder_in_use_is_refused_naming_the_pid(tmp_path, fmudir):
+    sc = long_scenario(tmp_path)
+    p = start("run", sc, "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir)
+    try:
+        wait_for_rows(tmp_path / "o" / ".long.csv.part", 1000, p)
+        r = drillsim("run", "bit_torque_15s", "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir)
+        assert r.returncode == 2
+        assert f"output folder o is in use by another drillsim run (pid {p.pid})" in r.stderr
+    finally:
+        p.send_signal(signal.SIGINT)
+        p.communicate(timeout=60)
+    assert p.returncode == 130
+    summary = json.loads((tmp_path / "o" / "long_summary.json").read_text())
+    assert summary["scenario"] == "long"                              # the other run wrote nothing here
+    assert not (tmp_path / "o" / "bit_torque_15s.csv").exists()
+
+
+def test_a_failed_run_leaves_no_older_result_as_its_own(tmp_path, fmudir):
+    """First a good run of a name; then a run of that name that fails at initialization (the FMU refuses a
+    parameter): its own message, exit 1, no CSV or MAT of the old run left, a summary of the failure alone."""
+    good = tmp_path / "x.toml"
+    good.write_text('name = "x"\ntitle = "t"\nstop_time = 1.0\nstep = 0.01\n'
+                    '[system.instances.rig]\nfmu = "DrillingRig"\n')
+    assert drillsim("run", good, "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir).returncode == 0
+    assert (tmp_path / "o" / "x.csv").exists()
+    bad = tmp_path / "bad" / "x.toml"
+    bad.parent.mkdir()
+    bad.write_text(good.read_text() + "parameters = { J_bit = -2.0 }\n")
+    r = drillsim("run", bad, "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 1, r.stderr
+    assert "J_bit must be > 0" in r.stderr and "Traceback" not in r.stderr
+    assert "held the results of" in r.stderr                          # two files named x: said, not silent
+    assert "wrote o/x.csv" not in r.stdout and not (tmp_path / "o" / "x.csv").exists()
+    summary = json.loads((tmp_path / "o" / "x_summary.json").read_text())
+    assert summary["success"] is False and summary["failed_instance"] == "rig" and "onset" not in summary
+    assert summary["source"] == str(bad) and summary["files"] == ["o/x_summary.json"]
+
+
+def test_non_finite_values_fail_the_run_naming_the_variable(tmp_path, fmudir):
+    sc = tmp_path / "ks.toml"
+    sc.write_text('name = "ks"\ntitle = "t"\nstop_time = 2.0\nstep = 0.01\noutput_interval = 0.01\n'
+                  '[parameters]\nk_string = 1e300\n')
+    r = drillsim("run", sc, "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 1
+    assert "= nan at t = " in r.stderr and "a non-finite value" in r.stderr and "rig." in r.stderr
+    summary = json.loads((tmp_path / "o" / "ks_summary.json").read_text())
+    assert summary["success"] is False
+    csv = check_files(tmp_path / "o", "ks", summary)
+    assert np.isfinite(np.column_stack([csv[n] for n in csv.dtype.names])).all()
+
+
+@pytest.mark.parametrize("args, code, words", [
+    (["run", "bit_torque_15s", "--step", "0"], 2, "argument --step: must be a finite number > 0 s, got '0'"),
+    (["run", "bit_torque_15s", "--step", "nan"], 2, "argument --step: must be a finite number > 0 s, got 'nan'"),
+    (["run", "bit_torque_15s", "--step", "0.003"], 2, "must be a whole multiple of the step 0.003 s"),
+    (["run", "bit_torque_15s", "--record", "rig.w_bit,rig.w_bit"], 2, "record names ['rig.w_bit'] more than once"),
+    (["run", "bit_torque_15s", "--output-interval", "100"], 2, "output_interval 100.0 s is longer than the run"),
+    (["run", "bit_torque_15s", "--out", "afile"], 2, "output folder afile is a file"),
+    (["run", "nothere.ssp"], 2, "nothere.ssp: No such file or directory"),
+    (["run", "binary.toml"], 2, "binary.toml: 1 problem(s):\n  - not a text file: byte"),
+    (["run", "listed.toml"], 2, "[system]: instances must be a table, got ['rig']"),
+    (["run", "listed.toml", "--multiple", "foo=2"], 2, "[system]: instances must be a table"),
+    (["run", "twoinst.toml", "--multiple", "foo=2"], 2, "--multiple foo=2: twoinst has no instance 'foo'"),
+    (["plot", "nothere.csv"], 2, "result file nothere.csv does not exist"),
+    (["plot", "binary.toml"], 2, "drillsim plot reads the CSV of a run"),
+    (["plot", "empty.csv"], 2, "empty.csv: not a result CSV of drillsim run"),
+    (["recover", "nofolder"], 2, "output folder nofolder does not exist"),
+])
+def test_bad_input_is_one_message_with_exit_2(tmp_path, fmudir, args, code, words):
+    (tmp_path / "afile").write_text("")
+    (tmp_path / "binary.toml").write_bytes(bytes(range(0xb0, 0xff)))
+    (tmp_path / "empty.csv").write_text("")
+    (tmp_path / "listed.toml").write_text('name = "x"\nstop_time = 1.0\nstep = 0.01\n[system]\ninstances = ["rig"]\n')
+    (tmp_path / "twoinst.toml").write_text('name = "twoinst"\nstop_time = 1.0\nstep = 0.01\n'
+                                           '[system.instances.rig]\nfmu = "DrillingRig"\n')
+    r = drillsim(*args, cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == code, (r.stdout, r.stderr)
+    assert words in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    assert len([ln for ln in r.stderr.splitlines() if "error" in ln]) == 1
+
+
+def test_debug_shows_the_traceback(tmp_path, fmudir):
+    r = drillsim("--debug", "run", "nothere.ssp", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode != 0 and "Traceback" in r.stderr
+
+
+def test_extractions_are_removed_at_exit(tmp_path, fmudir):
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {**os.environ, "DRILLSIM_FMU_DIR": str(fmudir), "TMPDIR": str(tmp)}
+    r = subprocess.run([sys.executable, "-m", "cosim.cli", "run", "bit_torque_15s", "--out", "o", "--no-plot"],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert [p.name for p in tmp.iterdir() if p.name.startswith("drillsim_")] == []
