@@ -1,6 +1,7 @@
 """The Modelica package: parsed by an independent Modelica grammar (modelica-builder's ANTLR grammar), laid out
 like the MSL, and holding exactly the Python paper set and the paper's scenarios."""
 import re
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
@@ -10,7 +11,7 @@ from modelica_builder.model import Model
 from modelica_builder.modelica_parser.modelicaLexer import modelicaLexer
 from modelica_builder.modelica_parser.modelicaParser import modelicaParser
 
-from cosim.interop.modelica import paper_record
+from cosim.interop.modelica import choice_code, paper_record
 
 PACKAGE = Path(__file__).parents[1] / "modelica" / "DrillString"
 from cosim.rig.scenario import load
@@ -80,11 +81,12 @@ def test_paper_record_values_equal_python():
     p = PARAMETER_SETS["paper"]
     text = (PACKAGE / "Parameters" / "Paper.mo").read_text()
     n_checked = 0
+    by_name = {f.name: f for f in fields(p)}
     for typ, name in re.findall(r"parameter (SI\.\w+|Real|Integer|String) (\w+)", text):
         v = m.get_parameter_value(typ, name)
         py = getattr(p, name)
-        if isinstance(py, str):
-            assert v.strip('"') == py, name
+        if isinstance(py, str):        # a String choice is an Integer in Modelica: its position among the choices
+            assert typ == "Integer" and int(v) == choice_code(by_name[name], py), name
         else:
             assert float(v) == float(py), name
         n_checked += 1

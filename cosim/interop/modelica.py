@@ -10,7 +10,7 @@ from pathlib import Path
 
 from fmu_build.physics.params import PARAMETER_SETS
 
-__all__ = ["paper_record", "write_paper_record", "PACKAGE", "SI_TYPES"]
+__all__ = ["paper_record", "write_paper_record", "choice_code", "PACKAGE", "SI_TYPES"]
 
 PACKAGE = Path("modelica") / "DrillString"     # in a source checkout, relative to its root
 
@@ -28,6 +28,20 @@ def _mo(v):
     return repr(v)
 
 
+def choice_code(f, value) -> int:
+    """The Modelica Integer standing for a String parameter's value: its 1-based position among the field's
+    ``choices`` (``bm_model``: 1 = 'dc', 2 = 'ideal'). An Integer with a ``choices`` annotation, not a String,
+    because a String parameter cannot drive a conditional component in every tool (docs/modelica.md)."""
+    return list(f.metadata["choices"]).index(value) + 1
+
+
+def _choice_line(f, v, desc):
+    codes = [f"{k + 1} = '{c}'" for k, c in enumerate(f.metadata["choices"])]
+    ann = ", ".join(f'choice={k + 1} "{c}"' for k, c in enumerate(f.metadata["choices"]))
+    return (f'  parameter Integer {f.name}(min=1, max={len(codes)}) = {choice_code(f, v)} "{desc} '
+            f'[Integer: {", ".join(codes)}]" annotation (choices({ann}));')
+
+
 def paper_record(name="paper") -> str:
     p = PARAMETER_SETS[name]
     lines = ["within DrillString.Parameters;",
@@ -42,8 +56,9 @@ def paper_record(name="paper") -> str:
         unit = f.metadata["unit"]
         desc = f"{f.metadata['reason']} [{f.metadata['source']}]".replace('"', "'")
         if isinstance(v, str):
-            typ = "String"
-        elif isinstance(v, int):
+            lines.append(_choice_line(f, v, desc))
+            continue
+        if isinstance(v, int):
             typ = "Integer"
         elif unit in SI_TYPES:
             typ = SI_TYPES[unit]

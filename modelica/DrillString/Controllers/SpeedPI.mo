@@ -15,5 +15,9 @@ equation
   e = u_s - u_m;
   v_unsat = kp*e + x_i;
   y = min(max(v_unsat, y_min), y_max);
-  der(x_i) = if (v_unsat > y_max and e > 0) or (v_unsat < y_min and e < 0) then 0 else ki*e;
+  der(x_i) = if (v_unsat >= y_max and e > 0) or (v_unsat <= y_min and e < 0) then 0 else ki*e;
+  annotation (Documentation(info="<html><p>y = min(max(kp e + x_i, y_min), y_max), der(x_i) = ki e, with clamping
+anti-windup: the integral is frozen while the output is at a limit (v_unsat &gt;= y_max or v_unsat &lt;= y_min)
+and the error drives it further out. The rule of the Python PI (fmu_build/physics/controllers.py, PI.update) in
+continuous time; see docs/modelica.md.</p></html>"));
 end SpeedPI;

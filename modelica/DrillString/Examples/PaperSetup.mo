@@ -16,5 +16,6 @@ equation
   connect(rig.w_td, pi.u_m);
   connect(pi.y, rig.v_td);
   connect(bit.v, rig.v_bm);
+  connect(bit.tau, rig.tau_bm);
   connect(N_f.y, rig.N_f);
 end PaperSetup;

@@ -29,5 +29,5 @@ record Paper "The paper parameter set (generated from fmu_build/physics/params.p
   parameter Real ki(unit="V/rad") = 40.0 "PI integral gain (Ti = kp/ki = 50 ms) [chosen]";
   parameter SI.Voltage v_max = 24.0 "armature voltage limit of the top-drive drive (a 24 V lab supply); the stuck-bit torque 4.36 N m needs 12 V [chosen]";
   parameter SI.Torque tau_bm_level = 0.29 "magnitude of the torque applied on J1 ('aprox. -0.29 N m'); sign convention in docs/conventions.md [paper]";
-  parameter String bm_model = "dc" "'dc': the J1 motor is a Table 1 DC motor driven by a voltage (held at 0 V when off, so its back-EMF damps J1 by k_t*k_e/R = 0.022 N m s/rad); 'ideal': a torque source [chosen]";
+  parameter Integer bm_model(min=1, max=2) = 1 "'dc': the J1 motor is a Table 1 DC motor driven by a voltage (held at 0 V when off, so its back-EMF damps J1 by k_t*k_e/R = 0.022 N m s/rad); 'ideal': a torque source [chosen] [Integer: 1 = 'dc', 2 = 'ideal']" annotation (choices(choice=1 "dc", choice=2 "ideal"));
 end Paper;

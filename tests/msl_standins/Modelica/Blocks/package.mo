@@ -1,0 +1,3 @@
+within Modelica;
+package Blocks "Stand-in for Modelica.Blocks"
+end Blocks;

@@ -1,0 +1,3 @@
+within Modelica.Mechanics;
+package Rotational "Stand-in for Modelica.Mechanics.Rotational: flanges and the torque source"
+end Rotational;

@@ -1,0 +1,3 @@
+within Modelica;
+package Mechanics "Stand-in for Modelica.Mechanics"
+end Mechanics;

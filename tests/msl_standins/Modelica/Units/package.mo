@@ -1,0 +1,3 @@
+within Modelica;
+package Units "Stand-in for Modelica.Units"
+end Units;
