@@ -11,11 +11,13 @@ from modelica_builder.model import Model
 from modelica_builder.modelica_parser.modelicaLexer import modelicaLexer
 from modelica_builder.modelica_parser.modelicaParser import modelicaParser
 
-from cosim.interop.modelica import choice_code, paper_record
+from cosim.interop.modelica import choice_code, examples, paper_record
+
+from cosim.rig.scenario import load
+from cosim.studies.reference_traces import reference_scenarios
+from fmu_build.physics.params import PARAMETER_SETS
 
 PACKAGE = Path(__file__).parents[1] / "modelica" / "DrillString"
-from cosim.rig.scenario import load
-from fmu_build.physics.params import PARAMETER_SETS
 
 FILES = sorted(PACKAGE.rglob("*.mo"))
 
@@ -93,20 +95,28 @@ def test_paper_record_values_equal_python():
     assert n_checked >= 25
 
 
-@pytest.mark.parametrize("example, scenario", [("Baseline", "baseline"), ("BitTorque15s", "bit_torque_15s"),
-                                               ("BitTorque14s", "bit_torque_14s"),
-                                               ("BitTorque13_25s", "bit_torque_13_25s"),
-                                               ("BitTorqueLiteral", "bit_torque_15s_literal"),
-                                               ("BitTorqueAccelerating", "bit_torque_accelerating")])
-def test_examples_are_the_python_scenarios(example, scenario):
+EXAMPLES = examples(PACKAGE)
+
+
+def test_every_reference_scenario_has_an_example():
+    """Each example names its Python scenario, and every scenario with a reference trace has an example."""
+    assert all(e["scenario"] for e in EXAMPLES.values()), EXAMPLES
+    assert sorted(e["scenario"] for e in EXAMPLES.values()) == sorted(reference_scenarios())
+
+
+@pytest.mark.parametrize("example", EXAMPLES)
+def test_examples_are_the_python_scenarios(example):
     text = (PACKAGE / "Examples" / f"{example}.mo").read_text()
-    sc = load(scenario)
-    stop = float(re.search(r"StopTime=([\d.]+)", text).group(1))
-    assert stop == sc.stop_time
+    sc = load(EXAMPLES[example]["scenario"])
+    assert EXAMPLES[example]["StopTime"] == sc.stop_time
     level, t_on, t_off = (float(x) for x in re.search(r"level=([-\d.]+), t_on=([\d.]+), t_off=([\d.]+)", text).groups())
     if sc.timed_windows():
         (a, b, lvl), = sc.timed_windows()
         assert (level, t_on, t_off) == (lvl, a, b)
     else:
         assert level == 0.0
+    bm_field = next(f for f in fields(sc.params) if f.name == "bm_model")
+    bm = re.search(r"p\(bm_model=(\d)\)", text)                   # the J1 motor: the record's unless modified
+    bm = int(bm.group(1)) if bm else choice_code(bm_field, PARAMETER_SETS["paper"].bm_model)
+    assert bm == choice_code(bm_field, sc.params.bm_model)
     assert "experiment(" in text and "Tolerance=" in text and "Interval=" in text

@@ -5,12 +5,13 @@ grammar (modelica-builder).
 """
 from __future__ import annotations
 
+import re
 from dataclasses import fields
 from pathlib import Path
 
 from fmu_build.physics.params import PARAMETER_SETS
 
-__all__ = ["paper_record", "write_paper_record", "choice_code", "PACKAGE", "SI_TYPES"]
+__all__ = ["paper_record", "write_paper_record", "choice_code", "examples", "PACKAGE", "SI_TYPES"]
 
 PACKAGE = Path("modelica") / "DrillString"     # in a source checkout, relative to its root
 
@@ -85,4 +86,20 @@ def write_paper_record(package=PACKAGE) -> Path:
     (d / "package.order").write_text("Paper\n")
     out = d / "Paper.mo"
     out.write_text(paper_record())
+    return out
+
+
+def examples(package=PACKAGE) -> dict:
+    """The package's examples in ``Examples/package.order`` order (partial models left out): name -> the Python
+    scenario its documentation names ("Python scenario: <name>.", None when it names none) and the values of its
+    ``experiment`` annotation (StartTime, StopTime, Interval, Tolerance [s, s, s, 1])."""
+    d = Path(package) / "Examples"
+    out = {}
+    for name in (d / "package.order").read_text().split():
+        text = (d / f"{name}.mo").read_text()
+        if re.search(rf"^partial model {name}\b", text, re.M):
+            continue
+        scenario = re.search(r"Python scenario: (\w+)\.", text)
+        experiment = re.findall(r"(StartTime|StopTime|Interval|Tolerance)=([-+\d.eE]+)", text)
+        out[name] = {"scenario": scenario and scenario.group(1), **{k: float(v) for k, v in experiment}}
     return out
