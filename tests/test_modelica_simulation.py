@@ -1,0 +1,174 @@
+"""The Modelica package simulated by a Modelica tool, and equal to the Python model.
+
+The tool is ``modelica`` from PyPI (a pure-Python toolchain: parse, flatten, causalize, Radau with state and time
+events; https://pypi.org/project/modelica/), pinned below. It needs Python >= 3.12, so it gets its own virtual
+environment in the session's temporary folder, made once (session fixture) with a Python >= 3.12 found on PATH
+or under pyenv; tests/modelica_tool/simulate.py runs inside it. No such Python fails the test, it never skips.
+
+The Modelica Standard Library is NOT used here: it is not installable in this project's CI. The package is loaded
+with tests/msl_standins/Modelica, minimal stand-ins for the few MSL 4.0 classes it uses (SI types, Constants.pi,
+Icons, Blocks.Interfaces.RealInput/RealOutput, Blocks.Sources.Constant, Rotational.Interfaces.Flange_a/Flange_b,
+Rotational.Sources.Torque), written for these tests from the MSL documentation's definitions, not copied from the
+MSL. The package itself names the real MSL classes, for OpenModelica and Dymola users.
+
+Every example (modelica/DrillString/Examples) is compared with the reference trace of the Python scenario it
+names (cosim/rig/reference/<scenario>.csv) by cosim.rig.compare with tolerances.toml: breakaway times within
+breakaway_atol (2 ms), w_bit, w_td, tau_td pointwise before onset and in the band after it.
+"""
+import glob
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.core.results import read_csv
+from cosim.interop.modelica import examples
+from cosim.rig.compare import REFERENCE_DIR, compare, load_tolerances
+from cosim.rig.scenario import load
+from fmu_build.physics import metrics
+from fmu_build.physics.controllers import PI
+from fmu_build.physics.reference import reference_simulate
+
+ROOT = Path(__file__).parents[1]
+PACKAGE = ROOT / "modelica" / "DrillString"
+STANDINS = Path(__file__).parent / "msl_standins" / "Modelica"
+RUNNER = Path(__file__).parent / "modelica_tool" / "simulate.py"
+TOOL = "modelica[sim]==0.0.205"      # the version issue 16 was found with; [sim] brings numpy and scipy
+EXAMPLES = examples(PACKAGE)
+# the run's columns, named as the reference traces name them -> the variable in the Modelica model
+SIGNALS = {"w_bit": "rig.w_bit", "w_td": "rig.w_td", "tau_td": "rig.topDrive.tau", "tau_fric": "rig.friction.tau_fric",
+           "i_td": "rig.topDrive.i", "twist": "rig.chain.twist", "tau_cmd": "bit.tau", "v_bm": "bit.v"}
+
+pytestmark = pytest.mark.slow
+
+
+def _version_ok(python):
+    try:
+        r = subprocess.run([python, "-c", "import sys; print(sys.version_info >= (3, 12))"], capture_output=True,
+                           text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return r.returncode == 0 and r.stdout.strip() == "True"
+
+
+def find_python312():
+    """A Python >= 3.12: on PATH (python3.12 ... python3.19, python3), else under pyenv (versions 3.12 to 3.19)."""
+    names = [f"python3.{m}" for m in range(12, 20)] + ["python3", "python"]
+    candidates = [shutil.which(n) for n in names]
+    for root in {os.environ.get("PYENV_ROOT", ""), str(Path.home() / ".pyenv"), "/root/.pyenv"} - {""}:
+        candidates += sorted(glob.glob(f"{root}/versions/3.1[2-9]*/bin/python3"))
+    return next((c for c in candidates if c and _version_ok(c)), None)
+
+
+@dataclass
+class Tool:
+    python: Path
+    install_s: float
+
+    def simulate(self, tmp_path, model, stop, signals, libs=(), interval=0.01, tolerance=1e-8):
+        """Run ``model`` to ``stop`` [s]; the result as a dict of arrays (time first), and the runner's timing."""
+        out = tmp_path / f"{model}.csv"
+        cmd = [str(self.python), str(RUNNER), "--lib", str(STANDINS), "--lib", str(PACKAGE),
+               *[a for lib in libs for a in ("--lib", str(lib))], "--model", model, "--stop", str(stop),
+               "--interval", str(interval), "--tolerance", str(tolerance), "--out", str(out),
+               *[f"{k}={v}" for k, v in signals.items()]]
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+        assert r.returncode == 0, f"the modelica tool failed on {model}:\n{r.stderr[-3000:]}"
+        return read_csv(out), json.loads(r.stdout.strip().splitlines()[-1])
+
+
+@pytest.fixture(scope="session")
+def modelica_tool(tmp_path_factory):
+    """The ``modelica`` tool in a virtual environment of its own (Python >= 3.12), made once per session."""
+    python = find_python312()
+    if python is None:
+        pytest.fail("the Modelica simulation test needs a Python >= 3.12 (for the `modelica` tool from PyPI): "
+                    "none on PATH (python3.12 ... python3) nor under ~/.pyenv/versions/3.1[2-9]*; install one")
+    venv = tmp_path_factory.mktemp("modelica_tool") / "venv"
+    t0 = time.perf_counter()
+    subprocess.run([python, "-m", "venv", str(venv)], check=True)
+    r = subprocess.run([str(venv / "bin" / "python"), "-m", "pip", "install", "-q", TOOL], capture_output=True,
+                       text=True)
+    assert r.returncode == 0, f"pip install {TOOL} failed:\n{r.stderr[-3000:]}"
+    tool = Tool(venv / "bin" / "python", time.perf_counter() - t0)
+    print(f"\n{TOOL} installed with {python} in {tool.install_s:.1f} s")
+    return tool
+
+
+@pytest.mark.parametrize("example", EXAMPLES)
+def test_example_matches_python_reference(example, modelica_tool, tmp_path):
+    ex = EXAMPLES[example]
+    sc = load(ex["scenario"])
+    signals = {**SIGNALS, "tau_bm": "rig.bitTorque.tau" if sc.params.bm_model == "ideal" else "rig.bitMotor.tau"}
+    res, info = modelica_tool.simulate(tmp_path, f"DrillString.Examples.{example}", ex["StopTime"], signals,
+                                       interval=ex["Interval"], tolerance=ex["Tolerance"])
+    ref = read_csv(REFERENCE_DIR / f"{ex['scenario']}.csv")
+    failures = compare(res, ref, w_ref=sc.params.w_ref, windows=sc.windows)
+    assert not failures, f"{example} vs {ex['scenario']}: " + "; ".join(map(str, failures))
+    b_ref = metrics.breakaways(ref["time"], ref["w_bit"], sc.params.w_ref)
+    b_res = metrics.breakaways(res["time"], res["w_bit"], sc.params.w_ref)
+    assert b_ref.size == b_res.size and np.all(np.abs(b_res - b_ref) <= 2e-3), (b_ref, b_res)
+    # the J1 motor gets 0 V whenever no torque is asked for (the Baseline bug of issue 16: 0.12 V from 15 s on)
+    switches = [s for a, b, _ in sc.timed_windows() for s in (a, b)]
+    idle = (res["tau_cmd"] == 0) & _away_from(res["time"], switches)
+    assert idle.any() and np.all(res["v_bm"][idle] == 0.0), f"{example}: J1 motor voltage while no torque is asked for"
+    at = _away_from(ref["time"], switches)
+    assert np.array_equal(np.interp(ref["time"], res["time"], res["tau_cmd"])[at], ref["tau_cmd"][at]), example
+    dw = np.max(np.abs(np.interp(ref["time"], res["time"], res["w_bit"]) - ref["w_bit"]))
+    print(f"\n{example}: {info['states']} states, translated in {info['translate_s']} s, simulated in "
+          f"{info['simulate_s']} s; max |w_bit - ref| {dw:.2g} rad/s, max breakaway shift "
+          f"{np.max(np.abs(b_res - b_ref), initial=0):.2g} s over {b_ref.size} breakaways")
+
+
+def _away_from(t, instants, margin=1e-6):
+    """Samples more than ``margin`` [s] from every one of ``instants`` [s] (at a switch both values are right)."""
+    t = np.asarray(t)
+    return np.all(np.abs(t[:, None] - np.asarray([*instants, -1.0])[None, :]) > margin, axis=1)
+
+
+def test_two_dof_chain_simulates_and_matches_python(modelica_tool, tmp_path):
+    """n = 2, the allowed minimum (no string element between J1 and the top-drive rotor), against the Python
+    reference solver run here at n = 2: Rig.mo used to divide by n - 2."""
+    sc = load("bit_torque_15s")
+    model = tmp_path / "TwoDOF.mo"
+    model.write_text('model TwoDOF "BitTorque15s with n = 2"\n  extends DrillString.Examples.BitTorque15s(p(n=2));\n'
+                     "end TwoDOF;\n")
+    res, info = modelica_tool.simulate(tmp_path, "TwoDOF", sc.stop_time, SIGNALS, libs=[model])
+    assert info["states"] == 2 * 2 + 3, info        # phi and w of 2 DOF, the two armature currents, the PI integral
+    t = np.round(np.arange(0, sc.stop_time + 0.005, 0.01) / 0.01) * 0.01
+    ref, _ = reference_simulate(sc.params.with_(n=2), sc.stop_time, t, bit_windows=sc.timed_windows())
+    failures = compare(res, ref, w_ref=sc.params.w_ref, windows=sc.windows)
+    assert not failures, "; ".join(map(str, failures))
+    assert metrics.breakaways(t, ref["w_bit"], sc.params.w_ref).size >= 1      # the comparison saw stick-slip
+
+
+def test_speed_pi_anti_windup_is_the_python_rule(modelica_tool, tmp_path):
+    """SpeedPI driven into its upper limit (u_m = 0: e = 2 rad/s) for 1 s, then (u_m = 5: e = -3 rad/s) through the
+    linear range into its lower limit; against the Python PI (controllers.PI, clamping anti-windup) stepped at
+    10 us. Clamping freezes the integral at y_max - kp e = 24 - 4 = 20 V and then at -24 + 6 = -18 V; without
+    anti-windup it would reach 80 V by 1 s."""
+    model = tmp_path / "PISaturation.mo"
+    model.write_text('model PISaturation "SpeedPI into both limits"\n'
+                     '  DrillString.Controllers.SpeedPI pi(kp=2, ki=40, y_max=24) "Controller under test";\n'
+                     "equation\n  pi.u_s = 2;\n  pi.u_m = if time < 1 then 0 else 5;\nend PISaturation;\n")
+    res, _ = modelica_tool.simulate(tmp_path, "PISaturation", 2.0, {"x_i": "pi.x_i", "y": "pi.y"}, libs=[model],
+                                    interval=1e-3)
+    h, py = 1e-5, PI(2.0, 40.0, 24.0)
+    t = np.arange(0, 2.0 + h / 2, h)
+    x, y = np.empty_like(t), np.empty_like(t)
+    for k, tk in enumerate(t):
+        u_m = 0.0 if tk < 1 else 5.0
+        x[k], y[k] = py.x_i, py.output(2.0, u_m)
+        py.update(2.0, u_m, h)
+    at = _away_from(res["time"], [1.0], margin=1e-3)
+    for name, ours in (("x_i", x), ("y", y)):     # forward Euler at 10 us: within ki |e| h = 1.2e-3 V
+        np.testing.assert_allclose(res[name][at], np.interp(res["time"][at], t, ours), atol=2e-3, err_msg=name)
+    assert np.interp(0.9, res["time"], res["x_i"]) == pytest.approx(20.0, abs=1e-6)
+    assert np.interp(1.9, res["time"], res["x_i"]) == pytest.approx(-18.0, abs=1e-6)
