@@ -20,6 +20,7 @@ from fmu_build.physics.params import PARAMETER_SETS
 PACKAGE = Path(__file__).parents[1] / "modelica" / "DrillString"
 
 FILES = sorted(PACKAGE.rglob("*.mo"))
+STANDINS = sorted((Path(__file__).parent / "msl_standins").rglob("*.mo"))   # the MSL stand-ins of the simulation test
 
 
 class _Errors(ErrorListener):
@@ -46,6 +47,11 @@ def test_every_file_parses(path):
     assert syntax_errors(path) == []
 
 
+@pytest.mark.parametrize("path", STANDINS, ids=lambda p: p.name)
+def test_every_msl_standin_parses(path):
+    assert syntax_errors(path) == []
+
+
 def test_parser_has_teeth(tmp_path):
     bad = tmp_path / "Broken.mo"
     bad.write_text("model Broken\n  Real x\nequation\n  x = ;\nend Broken;\n")
@@ -66,7 +72,7 @@ def test_package_layout_like_msl():
 
 
 def test_every_declaration_has_a_description():
-    decl = re.compile(r"^\s*(parameter |final parameter )?(SI\.\w+|Real|Integer|String|Modelica\.[\w.]+|DrillString\.[\w.]+|"
+    decl = re.compile(r"^\s*(parameter |final parameter )?(SI\.\w+|Real|Integer|Boolean|String|Modelica\.[\w.]+|DrillString\.[\w.]+|"
                       r"TorsionalChain|DCMotor|BitRockFriction)(\([^)]*\))?(\[[^\]]*\])? \w+.*;\s*$")
     for p in FILES:
         for line in p.read_text().splitlines():

@@ -115,6 +115,10 @@ def test_example_matches_python_reference(example, modelica_tool, tmp_path):
     b_ref = metrics.breakaways(ref["time"], ref["w_bit"], sc.params.w_ref)
     b_res = metrics.breakaways(res["time"], res["w_bit"], sc.params.w_ref)
     assert b_ref.size == b_res.size and np.all(np.abs(b_res - b_ref) <= 2e-3), (b_ref, b_res)
+    # on the reference's own 0.01 s grid (so that the grid's interpolation error, 0.4 ms, cancels) the breakaways
+    # agree within 7 us (measured, docs/modelica.md); 0.1 ms keeps a margin and still sees a real drift
+    b_grid = metrics.breakaways(ref["time"], np.interp(ref["time"], res["time"], res["w_bit"]), sc.params.w_ref)
+    assert b_grid.size == b_ref.size and np.all(np.abs(b_grid - b_ref) <= 1e-4), np.abs(b_grid - b_ref).max()
     # the J1 motor gets 0 V whenever no torque is asked for (the Baseline bug of issue 16: 0.12 V from 15 s on)
     switches = [s for a, b, _ in sc.timed_windows() for s in (a, b)]
     idle = (res["tau_cmd"] == 0) & _away_from(res["time"], switches)
@@ -124,7 +128,8 @@ def test_example_matches_python_reference(example, modelica_tool, tmp_path):
     dw = np.max(np.abs(np.interp(ref["time"], res["time"], res["w_bit"]) - ref["w_bit"]))
     print(f"\n{example}: {info['states']} states, translated in {info['translate_s']} s, simulated in "
           f"{info['simulate_s']} s; max |w_bit - ref| {dw:.2g} rad/s, max breakaway shift "
-          f"{np.max(np.abs(b_res - b_ref), initial=0):.2g} s over {b_ref.size} breakaways")
+          f"{np.max(np.abs(b_res - b_ref), initial=0):.2g} s (on the 0.01 s grid "
+          f"{np.max(np.abs(b_grid - b_ref), initial=0):.2g} s) over {b_ref.size} breakaways")
 
 
 def _away_from(t, instants, margin=1e-6):
