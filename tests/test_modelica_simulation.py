@@ -114,7 +114,9 @@ def test_example_matches_python_reference(example, modelica_tool, tmp_path):
     assert not failures, f"{example} vs {ex['scenario']}: " + "; ".join(map(str, failures))
     b_ref = metrics.breakaways(ref["time"], ref["w_bit"], sc.params.w_ref)
     b_res = metrics.breakaways(res["time"], res["w_bit"], sc.params.w_ref)
-    assert b_ref.size == b_res.size and np.all(np.abs(b_res - b_ref) <= 2e-3), (b_ref, b_res)
+    tol = load_tolerances()
+    assert b_ref.size == b_res.size and np.all(np.abs(b_res - b_ref) <= tol["features"]["breakaway_atol"]), \
+        (b_ref, b_res)                                                          # 2 ms
     # on the reference's own 0.01 s grid (so that the grid's interpolation error, 0.4 ms, cancels) the breakaways
     # agree within 7 us (measured, docs/modelica.md); 0.1 ms keeps a margin and still sees a real drift
     b_grid = metrics.breakaways(ref["time"], np.interp(ref["time"], res["time"], res["w_bit"]), sc.params.w_ref)
@@ -125,11 +127,17 @@ def test_example_matches_python_reference(example, modelica_tool, tmp_path):
     assert idle.any() and np.all(res["v_bm"][idle] == 0.0), f"{example}: J1 motor voltage while no torque is asked for"
     at = _away_from(ref["time"], switches)
     assert np.array_equal(np.interp(ref["time"], res["time"], res["tau_cmd"])[at], ref["tau_cmd"][at]), example
+    # the J1 motor's torque (DC: k_t i_bm; ideal: the command) over the whole run, stick-slip included, with the
+    # top-drive torque's pointwise tolerance (1e-4 N m; 4.4e-7 N m measured, docs/modelica.md)
+    c = tol["pointwise"]["tau_td"]
+    d_bm = np.abs(np.interp(ref["time"], res["time"], res["tau_bm"]) - ref["tau_bm"])[at]
+    assert np.all(d_bm <= c["atol"] + c["rtol"] * np.abs(ref["tau_bm"][at])), d_bm.max()
     dw = np.max(np.abs(np.interp(ref["time"], res["time"], res["w_bit"]) - ref["w_bit"]))
     print(f"\n{example}: {info['states']} states, translated in {info['translate_s']} s, simulated in "
           f"{info['simulate_s']} s; max |w_bit - ref| {dw:.2g} rad/s, max breakaway shift "
           f"{np.max(np.abs(b_res - b_ref), initial=0):.2g} s (on the 0.01 s grid "
-          f"{np.max(np.abs(b_grid - b_ref), initial=0):.2g} s) over {b_ref.size} breakaways")
+          f"{np.max(np.abs(b_grid - b_ref), initial=0):.2g} s) over {b_ref.size} breakaways; max |tau_bm - ref| "
+          f"{d_bm.max():.2g} N m")
 
 
 def _away_from(t, instants, margin=1e-6):
