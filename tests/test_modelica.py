@@ -13,7 +13,7 @@ from modelica_builder.modelica_parser.modelicaParser import modelicaParser
 
 from cosim.interop.modelica import choice_code, examples, paper_record
 
-from cosim.rig.scenario import load
+from cosim.rig.scenario import list_scenarios, load
 from cosim.studies.reference_traces import reference_scenarios
 from fmu_build.physics.params import PARAMETER_SETS
 
@@ -104,10 +104,13 @@ def test_paper_record_values_equal_python():
 EXAMPLES = examples(PACKAGE)
 
 
-def test_every_reference_scenario_has_an_example():
-    """Each example names its Python scenario, and every scenario with a reference trace has an example."""
+def test_every_scenario_has_an_example():
+    """Each example names its Python scenario; every shipped scenario with the paper's friction law (Eq. 7-8; the
+    Karnopp law is not in the package) has an example, every one with a reference trace among them."""
     assert all(e["scenario"] for e in EXAMPLES.values()), EXAMPLES
-    assert sorted(e["scenario"] for e in EXAMPLES.values()) == sorted(reference_scenarios())
+    mine = sorted(e["scenario"] for e in EXAMPLES.values())
+    assert mine == sorted(n for n in list_scenarios() if load(n).friction == "sampaio_weber")
+    assert set(reference_scenarios()) <= set(mine)
 
 
 @pytest.mark.parametrize("example", EXAMPLES)
@@ -115,12 +118,20 @@ def test_examples_are_the_python_scenarios(example):
     text = (PACKAGE / "Examples" / f"{example}.mo").read_text()
     sc = load(EXAMPLES[example]["scenario"])
     assert EXAMPLES[example]["StopTime"] == sc.stop_time
-    level, t_on, t_off = (float(x) for x in re.search(r"level=([-\d.]+), t_on=([\d.]+), t_off=([\d.]+)", text).groups())
-    if sc.timed_windows():
-        (a, b, lvl), = sc.timed_windows()
-        assert (level, t_on, t_off) == (lvl, a, b)
+    bt = sc.bit_torque
+    if bt["kind"] == "triggered":
+        m = re.search(r"t_arm=([\d.]+), hold=([\d.]+), level=([\d.]+), rising=(true|false), threshold=([\d.]+)", text)
+        assert m, example
+        assert [float(x) for x in m.group(1, 2, 3, 5)] == [bt["t_arm"], bt["hold"], bt["level"], bt["threshold"]]
+        assert (m.group(4) == "true") == (bt["direction"] == "rising")
     else:
-        assert level == 0.0
+        level, t_on, t_off = (float(x) for x in re.search(r"level=([-\d.]+), t_on=([\d.]+), t_off=([\d.]+)",
+                                                          text).groups())
+        if sc.timed_windows():
+            (a, b, lvl), = sc.timed_windows()
+            assert (level, t_on, t_off) == (lvl, a, b)
+        else:
+            assert level == 0.0
     bm_field = next(f for f in fields(sc.params) if f.name == "bm_model")
     bm = re.search(r"p\(bm_model=(\d)\)", text)                   # the J1 motor: the record's unless modified
     bm = int(bm.group(1)) if bm else choice_code(bm_field, PARAMETER_SETS["paper"].bm_model)

@@ -35,6 +35,7 @@ from cosim.rig.scenario import load
 from fmu_build.physics import metrics
 from fmu_build.physics.controllers import PI
 from fmu_build.physics.reference import reference_simulate
+from fmu_build.physics.simulate import simulate
 
 ROOT = Path(__file__).parents[1]
 PACKAGE = ROOT / "modelica" / "DrillString"
@@ -107,9 +108,11 @@ def test_example_matches_python_reference(example, modelica_tool, tmp_path):
     ex = EXAMPLES[example]
     sc = load(ex["scenario"])
     signals = {**SIGNALS, "tau_bm": "rig.bitTorque.tau" if sc.params.bm_model == "ideal" else "rig.bitMotor.tau"}
+    if sc.bit_torque["kind"] == "triggered":
+        signals["t_on"] = "bit.t_on"
     res, info = modelica_tool.simulate(tmp_path, f"DrillString.Examples.{example}", ex["StopTime"], signals,
                                        interval=ex["Interval"], tolerance=ex["Tolerance"])
-    ref = read_csv(REFERENCE_DIR / f"{ex['scenario']}.csv")
+    ref, switches, margin, grid_atol = _reference(sc, res)
     failures = compare(res, ref, w_ref=sc.params.w_ref, windows=sc.windows)
     assert not failures, f"{example} vs {ex['scenario']}: " + "; ".join(map(str, failures))
     b_ref = metrics.breakaways(ref["time"], ref["w_bit"], sc.params.w_ref)
@@ -117,15 +120,13 @@ def test_example_matches_python_reference(example, modelica_tool, tmp_path):
     tol = load_tolerances()
     assert b_ref.size == b_res.size and np.all(np.abs(b_res - b_ref) <= tol["features"]["breakaway_atol"]), \
         (b_ref, b_res)                                                          # 2 ms
-    # on the reference's own 0.01 s grid (so that the grid's interpolation error, 0.4 ms, cancels) the breakaways
-    # agree within 7 us (measured, docs/modelica.md); 0.1 ms keeps a margin and still sees a real drift
+    # on the reference's own 0.01 s grid (so that the grid's interpolation error, 0.4 ms, cancels)
     b_grid = metrics.breakaways(ref["time"], np.interp(ref["time"], res["time"], res["w_bit"]), sc.params.w_ref)
-    assert b_grid.size == b_ref.size and np.all(np.abs(b_grid - b_ref) <= 1e-4), np.abs(b_grid - b_ref).max()
+    assert b_grid.size == b_ref.size and np.all(np.abs(b_grid - b_ref) <= grid_atol), np.abs(b_grid - b_ref).max()
     # the J1 motor gets 0 V whenever no torque is asked for (the Baseline bug of issue 16: 0.12 V from 15 s on)
-    switches = [s for a, b, _ in sc.timed_windows() for s in (a, b)]
-    idle = (res["tau_cmd"] == 0) & _away_from(res["time"], switches)
+    idle = (res["tau_cmd"] == 0) & _away_from(res["time"], switches, margin)
     assert idle.any() and np.all(res["v_bm"][idle] == 0.0), f"{example}: J1 motor voltage while no torque is asked for"
-    at = _away_from(ref["time"], switches)
+    at = _away_from(ref["time"], switches, margin)
     assert np.array_equal(np.interp(ref["time"], res["time"], res["tau_cmd"])[at], ref["tau_cmd"][at]), example
     # the J1 motor's torque (DC: k_t i_bm; ideal: the command) over the whole run, stick-slip included, with the
     # top-drive torque's pointwise tolerance (1e-4 N m; 4.4e-7 N m measured, docs/modelica.md)
@@ -138,6 +139,31 @@ def test_example_matches_python_reference(example, modelica_tool, tmp_path):
           f"{np.max(np.abs(b_res - b_ref), initial=0):.2g} s (on the 0.01 s grid "
           f"{np.max(np.abs(b_grid - b_ref), initial=0):.2g} s) over {b_ref.size} breakaways; max |tau_bm - ref| "
           f"{d_bm.max():.2g} N m")
+
+
+TRIGGERED_STEP = 1e-3     # s: communication step of the Python run a triggered example is compared with
+
+
+def _reference(sc, res):
+    """The Python trace an example is compared with, the instants where the J1 torque switches [s], how far [s]
+    from them the J1 signals are compared, and how close [s] the breakaways must be on the trace's grid.
+
+    A timed (or no) J1 torque: the stored reference trace (LSODA, rtol 1e-10); on its grid the breakaways agree
+    within 7 us (measured, docs/modelica.md), 0.1 ms keeps a margin and still sees a real drift. A triggered
+    one, which the reference solver does not integrate: the fast stepper (checked against the reference by
+    test_reference.py) at a 1 ms communication step; its trigger fires at the first step at or after the
+    crossing, within TRIGGERED_STEP after the Modelica trigger (asserted here); the J1 motor current needs some
+    L/R = 3.3 ms time constants to forget that shift (50 ms); breakaways within breakaway_atol (2 ms: the
+    stepper's own 1 ms step and the trigger's shift, 0.35 ms measured)."""
+    if sc.bit_torque["kind"] != "triggered":
+        switches = [s for a, b, _ in sc.timed_windows() for s in (a, b)]
+        return read_csv(REFERENCE_DIR / f"{sc.name}.csv"), switches, 1e-6, 1e-4
+    bit = sc.bit_controller()
+    ref = simulate(sc.params, sc.stop_time, TRIGGERED_STEP, bit=bit, h_max=1e-3, every=int(round(0.01 / TRIGGERED_STEP)))
+    t_on = float(res["t_on"][-1])
+    assert bit.t_on is not None and 0 <= bit.t_on - t_on <= TRIGGERED_STEP + 1e-9, (bit.t_on, t_on)
+    print(f"\n{sc.name}: trigger at {t_on:.6f} s (Modelica), {bit.t_on:.6f} s (Python at {TRIGGERED_STEP} s)")
+    return ref, [t_on, t_on + bit.hold], 0.05, load_tolerances()["features"]["breakaway_atol"]
 
 
 def _away_from(t, instants, margin=1e-6):
