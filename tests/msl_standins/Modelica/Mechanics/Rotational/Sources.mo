@@ -5,6 +5,7 @@ package Sources "Stand-in for Modelica.Mechanics.Rotational.Sources: the torque 
     Modelica.Blocks.Interfaces.RealInput tau(unit="N.m") "Accelerating torque acting at flange (= -flange.tau)";
     Modelica.Mechanics.Rotational.Interfaces.Flange_b flange "Flange of shaft";
   equation
+    assert(not useSupport, "this test stand-in of Sources.Torque has no support flange");
     flange.tau = -tau;
   end Torque;
 end Sources;
