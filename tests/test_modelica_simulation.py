@@ -12,8 +12,10 @@ Rotational.Sources.Torque), written for these tests from the MSL documentation's
 MSL. The package itself names the real MSL classes, for OpenModelica and Dymola users.
 
 Every example (modelica/DrillString/Examples) is compared with the reference trace of the Python scenario it
-names (cosim/rig/reference/<scenario>.csv) by cosim.rig.compare with tolerances.toml: breakaway times within
-breakaway_atol (2 ms), w_bit, w_td, tau_td pointwise before onset and in the band after it.
+names (cosim/rig/reference/<scenario>.csv; a triggered scenario, which the reference solver does not integrate,
+with the fast stepper at a 1 ms communication step) by cosim.rig.compare with tolerances.toml: breakaway times
+within breakaway_atol (2 ms), w_bit, w_td, tau_td pointwise before onset and in the band after it; and the J1
+motor's voltage and torque. n = 2 and the PI's anti-windup have a test each.
 """
 import glob
 import json
