@@ -1,6 +1,7 @@
 """The Modelica package: parsed by an independent Modelica grammar (modelica-builder's ANTLR grammar), laid out
 like the MSL, and holding exactly the Python paper set and the paper's scenarios."""
 import re
+from dataclasses import fields
 from pathlib import Path
 
 import pytest
@@ -10,13 +11,16 @@ from modelica_builder.model import Model
 from modelica_builder.modelica_parser.modelicaLexer import modelicaLexer
 from modelica_builder.modelica_parser.modelicaParser import modelicaParser
 
-from cosim.interop.modelica import paper_record
+from cosim.interop.modelica import choice_code, examples, paper_record
 
-PACKAGE = Path(__file__).parents[1] / "modelica" / "DrillString"
-from cosim.rig.scenario import load
+from cosim.rig.scenario import list_scenarios, load
+from cosim.studies.reference_traces import reference_scenarios
 from fmu_build.physics.params import PARAMETER_SETS
 
+PACKAGE = Path(__file__).parents[1] / "modelica" / "DrillString"
+
 FILES = sorted(PACKAGE.rglob("*.mo"))
+STANDINS = sorted((Path(__file__).parent / "msl_standins").rglob("*.mo"))   # the MSL stand-ins of the simulation test
 
 
 class _Errors(ErrorListener):
@@ -43,6 +47,11 @@ def test_every_file_parses(path):
     assert syntax_errors(path) == []
 
 
+@pytest.mark.parametrize("path", STANDINS, ids=lambda p: p.name)
+def test_every_msl_standin_parses(path):
+    assert syntax_errors(path) == []
+
+
 def test_parser_has_teeth(tmp_path):
     bad = tmp_path / "Broken.mo"
     bad.write_text("model Broken\n  Real x\nequation\n  x = ;\nend Broken;\n")
@@ -63,7 +72,7 @@ def test_package_layout_like_msl():
 
 
 def test_every_declaration_has_a_description():
-    decl = re.compile(r"^\s*(parameter |final parameter )?(SI\.\w+|Real|Integer|String|Modelica\.[\w.]+|DrillString\.[\w.]+|"
+    decl = re.compile(r"^\s*(parameter |final parameter )?(SI\.\w+|Real|Integer|Boolean|String|Modelica\.[\w.]+|DrillString\.[\w.]+|"
                       r"TorsionalChain|DCMotor|BitRockFriction)(\([^)]*\))?(\[[^\]]*\])? \w+.*;\s*$")
     for p in FILES:
         for line in p.read_text().splitlines():
@@ -80,31 +89,51 @@ def test_paper_record_values_equal_python():
     p = PARAMETER_SETS["paper"]
     text = (PACKAGE / "Parameters" / "Paper.mo").read_text()
     n_checked = 0
+    by_name = {f.name: f for f in fields(p)}
     for typ, name in re.findall(r"parameter (SI\.\w+|Real|Integer|String) (\w+)", text):
         v = m.get_parameter_value(typ, name)
         py = getattr(p, name)
-        if isinstance(py, str):
-            assert v.strip('"') == py, name
+        if isinstance(py, str):        # a String choice is an Integer in Modelica: its position among the choices
+            assert typ == "Integer" and int(v) == choice_code(by_name[name], py), name
         else:
             assert float(v) == float(py), name
         n_checked += 1
     assert n_checked >= 25
 
 
-@pytest.mark.parametrize("example, scenario", [("Baseline", "baseline"), ("BitTorque15s", "bit_torque_15s"),
-                                               ("BitTorque14s", "bit_torque_14s"),
-                                               ("BitTorque13_25s", "bit_torque_13_25s"),
-                                               ("BitTorqueLiteral", "bit_torque_15s_literal"),
-                                               ("BitTorqueAccelerating", "bit_torque_accelerating")])
-def test_examples_are_the_python_scenarios(example, scenario):
+EXAMPLES = examples(PACKAGE)
+
+
+def test_every_scenario_has_an_example():
+    """Each example names its Python scenario; every shipped scenario with the paper's friction law (Eq. 7-8; the
+    Karnopp law is not in the package) has an example, every one with a reference trace among them."""
+    assert all(e["scenario"] for e in EXAMPLES.values()), EXAMPLES
+    mine = sorted(e["scenario"] for e in EXAMPLES.values())
+    assert mine == sorted(n for n in list_scenarios() if load(n).friction == "sampaio_weber")
+    assert set(reference_scenarios()) <= set(mine)
+
+
+@pytest.mark.parametrize("example", EXAMPLES)
+def test_examples_are_the_python_scenarios(example):
     text = (PACKAGE / "Examples" / f"{example}.mo").read_text()
-    sc = load(scenario)
-    stop = float(re.search(r"StopTime=([\d.]+)", text).group(1))
-    assert stop == sc.stop_time
-    level, t_on, t_off = (float(x) for x in re.search(r"level=([-\d.]+), t_on=([\d.]+), t_off=([\d.]+)", text).groups())
-    if sc.timed_windows():
-        (a, b, lvl), = sc.timed_windows()
-        assert (level, t_on, t_off) == (lvl, a, b)
+    sc = load(EXAMPLES[example]["scenario"])
+    assert EXAMPLES[example]["StopTime"] == sc.stop_time
+    bt = sc.bit_torque
+    if bt["kind"] == "triggered":
+        m = re.search(r"t_arm=([\d.]+), hold=([\d.]+), level=([\d.]+), rising=(true|false), threshold=([\d.]+)", text)
+        assert m, example
+        assert [float(x) for x in m.group(1, 2, 3, 5)] == [bt["t_arm"], bt["hold"], bt["level"], bt["threshold"]]
+        assert (m.group(4) == "true") == (bt["direction"] == "rising")
     else:
-        assert level == 0.0
+        level, t_on, t_off = (float(x) for x in re.search(r"level=([-\d.]+), t_on=([\d.]+), t_off=([\d.]+)",
+                                                          text).groups())
+        if sc.timed_windows():
+            (a, b, lvl), = sc.timed_windows()
+            assert (level, t_on, t_off) == (lvl, a, b)
+        else:
+            assert level == 0.0
+    bm_field = next(f for f in fields(sc.params) if f.name == "bm_model")
+    bm = re.search(r"p\(bm_model=(\d)\)", text)                   # the J1 motor: the record's unless modified
+    bm = int(bm.group(1)) if bm else choice_code(bm_field, PARAMETER_SETS["paper"].bm_model)
+    assert bm == choice_code(bm_field, sc.params.bm_model)
     assert "experiment(" in text and "Tolerance=" in text and "Interval=" in text

@@ -5,12 +5,13 @@ grammar (modelica-builder).
 """
 from __future__ import annotations
 
+import re
 from dataclasses import fields
 from pathlib import Path
 
 from fmu_build.physics.params import PARAMETER_SETS
 
-__all__ = ["paper_record", "write_paper_record", "PACKAGE", "SI_TYPES"]
+__all__ = ["paper_record", "write_paper_record", "choice_code", "examples", "PACKAGE", "SI_TYPES"]
 
 PACKAGE = Path("modelica") / "DrillString"     # in a source checkout, relative to its root
 
@@ -28,6 +29,20 @@ def _mo(v):
     return repr(v)
 
 
+def choice_code(f, value) -> int:
+    """The Modelica Integer standing for a String parameter's value: its 1-based position among the field's
+    ``choices`` (``bm_model``: 1 = 'dc', 2 = 'ideal'). An Integer with a ``choices`` annotation, not a String,
+    because a String parameter cannot drive a conditional component in every tool (docs/modelica.md)."""
+    return list(f.metadata["choices"]).index(value) + 1
+
+
+def _choice_line(f, v, desc):
+    codes = [f"{k + 1} = '{c}'" for k, c in enumerate(f.metadata["choices"])]
+    ann = ", ".join(f'choice={k + 1} "{c}"' for k, c in enumerate(f.metadata["choices"]))
+    return (f'  parameter Integer {f.name}(min=1, max={len(codes)}) = {choice_code(f, v)} "{desc} '
+            f'[Integer: {", ".join(codes)}]" annotation (choices({ann}));')
+
+
 def paper_record(name="paper") -> str:
     p = PARAMETER_SETS[name]
     lines = ["within DrillString.Parameters;",
@@ -42,8 +57,9 @@ def paper_record(name="paper") -> str:
         unit = f.metadata["unit"]
         desc = f"{f.metadata['reason']} [{f.metadata['source']}]".replace('"', "'")
         if isinstance(v, str):
-            typ = "String"
-        elif isinstance(v, int):
+            lines.append(_choice_line(f, v, desc))
+            continue
+        if isinstance(v, int):
             typ = "Integer"
         elif unit in SI_TYPES:
             typ = SI_TYPES[unit]
@@ -70,4 +86,20 @@ def write_paper_record(package=PACKAGE) -> Path:
     (d / "package.order").write_text("Paper\n")
     out = d / "Paper.mo"
     out.write_text(paper_record())
+    return out
+
+
+def examples(package=PACKAGE) -> dict:
+    """The package's examples in ``Examples/package.order`` order (partial models left out): name -> the Python
+    scenario its documentation names ("Python scenario: <name>.", None when it names none) and the values of its
+    ``experiment`` annotation (StartTime, StopTime, Interval, Tolerance [s, s, s, 1])."""
+    d = Path(package) / "Examples"
+    out = {}
+    for name in (d / "package.order").read_text().split():
+        text = (d / f"{name}.mo").read_text()
+        if re.search(rf"^partial model {name}\b", text, re.M):
+            continue
+        scenario = re.search(r"Python scenario: (\w+)\.", text)
+        experiment = re.findall(r"(StartTime|StopTime|Interval|Tolerance)=([-+\d.eE]+)", text)
+        out[name] = {"scenario": scenario and scenario.group(1), **{k: float(v) for k, v in experiment}}
     return out
