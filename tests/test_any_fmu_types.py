@@ -388,3 +388,31 @@ def test_input_derivatives_extrapolate_connected_inputs(typed):
     err_off, err_on = abs(off.col("b.r_state")[-1] - exact), abs(on.col("b.r_state")[-1] - exact)
     assert err_off == pytest.approx(0.05, rel=1e-6)         # held input: the lagging rectangle rule
     assert err_on == pytest.approx(0.5 * 0.1 ** 2, rel=1e-6)   # only the first step, before two points exist
+
+
+# --- broken FMUs ---------------------------------------------------------------------------------------------
+
+def _repack(src, dst, binaries):
+    with zipfile.ZipFile(src) as z:
+        md = z.read("modelDescription.xml")
+    with zipfile.ZipFile(dst, "w") as z:
+        z.writestr("modelDescription.xml", md)
+        for name, data in binaries.items():
+            z.writestr(name, data)
+    return dst
+
+
+def test_missing_wrong_platform_or_corrupt_binary_is_named(typed, tmp_path):
+    import fmpy
+    nobin = _repack(typed["Typed"], tmp_path / "nobin.fmu", {})
+    win = _repack(typed["Typed"], tmp_path / "win.fmu", {"binaries/win64/Typed.dll": b"MZ"})
+    bad = _repack(typed["Typed"], tmp_path / "bad.fmu", {f"binaries/{fmpy.platform}/Typed.so": b"not an ELF"})
+    for fmu, words in ((nobin, "has binaries for: none"), (win, "has binaries for: ['win64']")):
+        s = System({"u": Component("u", fmu)}, [], [], [], None, "jacobi", 0.1, 1.0, 0.1)
+        with pytest.raises(SystemConfigError) as e:
+            s.validate()
+        assert f"no binary for this platform (binaries/{fmpy.platform}/Typed.so)" in str(e.value)
+        assert words in str(e.value)
+    r = run(System({"u": Component("u", bad)}, [], [], [], None, "jacobi", 0.1, 1.0, 0.1), writers=[MemoryWriter()])
+    assert not r.success and r.error.instance == "u"
+    assert f"bad.fmu: cannot load binaries/{fmpy.platform}/Typed.so" in r.message and "ELF" in r.message

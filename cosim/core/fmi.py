@@ -55,6 +55,17 @@ class FmuInfo:
     def is_pythonfmu(self):
         return (self.md.generationTool or "").startswith("PythonFMU")
 
+    @property
+    def binary(self):
+        """The binary this platform loads, as a path inside the FMU."""
+        from fmpy import platform, sharedLibraryExtension
+        return f"binaries/{platform}/{self.md.coSimulation.modelIdentifier}{sharedLibraryExtension}"
+
+    def binaries(self):
+        """The platforms the FMU has a binary for."""
+        root = Path(self.unzip_dir) / "binaries"
+        return sorted(p.name for p in root.iterdir() if p.is_dir() and any(p.iterdir())) if root.is_dir() else []
+
     def var(self, name):
         try:
             return self.variables[name]
@@ -166,8 +177,14 @@ class Instance:
         self.log = []
         _LOGGERS[name] = self
         md = info.md
-        self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=info.unzip_dir,
-                             modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        try:
+            self.fmu = FMU2Slave(guid=md.guid, unzipDirectory=info.unzip_dir,
+                                 modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        except Exception as e:      # FMPy: no such library, or one the loader refuses (corrupt, wrong platform)
+            _LOGGERS.pop(name, None)
+            text = str(e).replace(info.unzip_dir + "/", "").replace(info.unzip_dir, "")
+            raise FmuError(name, f"loading {info.binary}", None, "exception",
+                           [(4, "host", f"{info.path}: cannot load {info.binary}: {text}")]) from None
         if info.is_pythonfmu:
             self.fmu.freeLibrary = lambda: None
         self.time = None

@@ -228,6 +228,9 @@ class System:
         except Exception as e:
             problems.append(f"instance {n}: cannot read FMU {inst.fmu}: {e}")
             return None
+        if not (Path(info.unzip_dir) / info.binary).is_file():
+            problems.append(f"instance {n}: FMU {inst.fmu} has no binary for this platform ({info.binary}); "
+                            f"it has binaries for: {info.binaries() or 'none'}")
         if not (isinstance(inst.step_multiple, int) and inst.step_multiple >= 1):
             problems.append(f"instance {n}: step_multiple must be an integer >= 1, got {inst.step_multiple!r}")
         elif not is_whole_multiple(self.stop_time - self.start_time, self.step * inst.step_multiple):
