@@ -406,7 +406,7 @@ def test_missing_wrong_platform_or_corrupt_binary_is_named(typed, tmp_path):
     import fmpy
     nobin = _repack(typed["Typed"], tmp_path / "nobin.fmu", {})
     win = _repack(typed["Typed"], tmp_path / "win.fmu", {"binaries/win64/Typed.dll": b"MZ"})
-    bad = _repack(typed["Typed"], tmp_path / "bad.fmu", {f"binaries/{fmpy.platform}/Typed.so": b"not an ELF"})
+    bad = _repack(typed["Typed"], tmp_path / "bad.fmu", {f"binaries/{fmpy.platform}/Typed.so": b"not an ELF file" * 100})
     for fmu, words in ((nobin, "has binaries for: none"), (win, "has binaries for: ['win64']")):
         s = System({"u": Component("u", fmu)}, [], [], [], None, "jacobi", 0.1, 1.0, 0.1)
         with pytest.raises(SystemConfigError) as e:
