@@ -1,6 +1,35 @@
 import pytest
 
 
+@pytest.fixture(scope="session")
+def compile_c_fmu(tmp_path_factory):
+    """compile(source, {model name: model description text}) -> {name: .fmu path}: one C source compiled with
+    the FMI 2.0 headers FMPy ships, packed once per model description (the binary named after each)."""
+    import shutil
+    import subprocess
+    import zipfile
+    from pathlib import Path
+
+    import fmpy
+
+    def compile(source, models):
+        cc = shutil.which("cc") or shutil.which("gcc")
+        assert cc, "a C compiler (cc/gcc) is needed to build the C test FMUs"
+        d = tmp_path_factory.mktemp(Path(source).stem)
+        lib = d / f"{Path(source).stem}.so"
+        inc = Path(fmpy.__file__).parent / "c-code"
+        subprocess.run([cc, "-shared", "-fPIC", "-O2", f"-I{inc}", str(source), "-o", str(lib)], check=True,
+                       capture_output=True, text=True)
+        out = {}
+        for name, xml in models.items():
+            out[name] = d / f"{name}.fmu"
+            with zipfile.ZipFile(out[name], "w") as z:
+                z.writestr("modelDescription.xml", xml)
+                z.write(lib, f"binaries/{fmpy.platform}/{name}.so")
+        return out
+    return compile
+
+
 
 @pytest.fixture(scope="session")
 def paper():

@@ -1,8 +1,5 @@
 """The master runs any FMI 2.0 co-simulation FMU, not only pythonfmu ones: a plain C FMU (compiled here with the
 FMI 2.0 headers FMPy ships) in a feedback loop with our SpeedController, against the closed-form answer."""
-import shutil
-import subprocess
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -17,20 +14,9 @@ HERE = Path(__file__).parent / "cfmu"
 
 
 @pytest.fixture(scope="module")
-def c_fmu(tmp_path_factory):
-    import fmpy
-    cc = shutil.which("cc") or shutil.which("gcc")
-    assert cc, "a C compiler (cc/gcc) is needed to build the C test FMU"
-    d = tmp_path_factory.mktemp("cfmu")
-    lib = d / "Integrator.so"
-    inc = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([cc, "-shared", "-fPIC", "-O2", f"-I{inc}", str(HERE / "Integrator.c"), "-o", str(lib)],
-                   check=True, capture_output=True, text=True)
-    fmu = d / "Integrator.fmu"
-    with zipfile.ZipFile(fmu, "w") as z:
-        z.write(HERE / "modelDescription.xml", "modelDescription.xml")
-        z.write(lib, f"binaries/{fmpy.platform}/Integrator.so")
-    return fmu
+def c_fmu(compile_c_fmu):
+    return compile_c_fmu(HERE / "Integrator.c", {"Integrator": (HERE / "modelDescription.xml").read_text()})[
+        "Integrator"]
 
 
 def test_c_fmu_is_valid(c_fmu):

@@ -4,9 +4,6 @@ consistent start, an FMU that ends the run, the capability flags. The FMUs are o
 (tests/cfmu/typed/model.py). Results are compared value by value, the t = 0 row included, with hand-written
 ``fmpy.fmi2.FMU2Slave`` loops of the same system, and single FMUs with ``fmpy.simulate_fmu``."""
 import importlib.util
-import shutil
-import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -31,24 +28,9 @@ OUTPUTS = ["r_out", "r_state", "i_out", "e_out", "b_out", "s_out"]
 
 
 @pytest.fixture(scope="module")
-def typed(tmp_path_factory):
+def typed(compile_c_fmu):
     """{case: path of its .fmu}"""
-    import fmpy
-    cc = shutil.which("cc") or shutil.which("gcc")
-    assert cc, "a C compiler (cc/gcc) is needed to build the C test FMUs"
-    d = tmp_path_factory.mktemp("typed")
-    lib = d / "Typed.so"
-    inc = Path(fmpy.__file__).parent / "c-code"
-    subprocess.run([cc, "-shared", "-fPIC", "-O2", f"-I{inc}", str(HERE / "Typed.c"), "-o", str(lib)],
-                   check=True, capture_output=True, text=True)
-    out = {}
-    for case in model.CASES:
-        fmu = d / f"{case}.fmu"
-        with zipfile.ZipFile(fmu, "w") as z:
-            z.writestr("modelDescription.xml", model.model_description(case))
-            z.write(lib, f"binaries/{fmpy.platform}/{case}.so")
-        out[case] = fmu
-    return out
+    return compile_c_fmu(HERE / "Typed.c", {case: model.model_description(case) for case in model.CASES})
 
 
 def test_the_test_fmus_are_valid(typed):
