@@ -171,6 +171,7 @@ def test_non_finite_values_fail_the_run_naming_the_variable(tmp_path, fmudir):
     (["plot", "binary.toml"], 2, "drillsim plot reads the CSV of a run"),
     (["plot", "empty.csv"], 2, "empty.csv: not a result CSV of drillsim run"),
     (["recover", "nofolder"], 2, "output folder nofolder does not exist"),
+    (["run", "late.toml"], 2, "J1 torque window(s) [(15.0, 30.0)] s start at or after the stop time 12 s"),
 ])
 def test_bad_input_is_one_message_with_exit_2(tmp_path, fmudir, args, code, words):
     (tmp_path / "afile").write_text("")
@@ -179,11 +180,26 @@ def test_bad_input_is_one_message_with_exit_2(tmp_path, fmudir, args, code, word
     (tmp_path / "listed.toml").write_text('name = "x"\nstop_time = 1.0\nstep = 0.01\n[system]\ninstances = ["rig"]\n')
     (tmp_path / "twoinst.toml").write_text('name = "twoinst"\nstop_time = 1.0\nstep = 0.01\n'
                                            '[system.instances.rig]\nfmu = "DrillingRig"\n')
+    (tmp_path / "late.toml").write_text((ROOT / "cosim/rig/scenarios/bit_torque_15s.toml").read_text()
+                                        .replace("stop_time = 40.0", "stop_time = 12.0")
+                                        .replace('name = "bit_torque_15s"', 'name = "late"')
+                                        .split("[windows]")[0])
     r = drillsim(*args, cwd=tmp_path, fmudir=fmudir)
     assert r.returncode == code, (r.stdout, r.stderr)
     assert words in r.stderr, r.stderr
     assert "Traceback" not in r.stderr
     assert len([ln for ln in r.stderr.splitlines() if "error" in ln]) == 1
+
+
+def test_analysis_window_after_a_shortened_stop_time_is_a_note(tmp_path, fmudir):
+    """A scenario file's windows must lie within its stop time (refused at load); a run cut shorter from
+    Python leaves a window unevaluated, and says so."""
+    from cosim.rig.runner import run_scenario
+    r, summary = run_scenario("baseline", out=tmp_path / "o", build_dir=fmudir, plots=False, progress=False,
+                              stop_time=5.0)
+    assert r.success and summary["windows"] == {}
+    assert summary["notes"] == ["analysis window stick_slip [12, 40] s ends after the stop time 5 s: not "
+                                "evaluated"]
 
 
 def test_debug_shows_the_traceback(tmp_path, fmudir):
