@@ -149,3 +149,13 @@ def test_an_output_without_dependencies_depends_on_every_input():
     assert _direct_inputs(info) == {"u1", "u2"} and _has_feedthrough(info)
     md.outputs = [NS(dependencies=[])]
     assert _direct_inputs(info) == set() and not _has_feedthrough(info)
+
+
+def test_the_paper_scenario_runs_in_the_fast_loop(fmudir):
+    """The rig layout (Real connections only, Boolean and Integer outputs recorded) is the fast loop's case;
+    a plan that loses it costs ~20 % of the paper scenario's wall time."""
+    from cosim.core.plan import compile_plan
+    from cosim.rig.runner import system_for
+    from cosim.rig.scenario import load
+    s = system_for(load("bit_torque_15s"), build_dir=fmudir)
+    assert compile_plan(s, s.validate()).loop == "fast"

@@ -360,8 +360,7 @@ def compile_plan(system: System, infos: dict) -> Plan:
     events = [(int(round((e.time - t0) / h)), e) for e in sorted(system.events, key=lambda e: e.time)]
     _mark_gs_refresh(system, slots)
     gs = system.algorithm == "gauss-seidel"
-    fast = gs and not events and all(sl.m == 1 and not sl.gs_refresh and sl.plain and not sl.typed_rec
-                                     for sl in slots)
+    fast = gs and not events and all(sl.m == 1 and not sl.gs_refresh and sl.plain for sl in slots)
     types = [_var_of(infos, r).type for r in record]
     return Plan(order, slots, len(index), index, record, types,
                 [("v", index[r]) if r in index else ("get", r) for r in record], constants, events, t0, h,
