@@ -115,8 +115,12 @@ class Execution:
                 st = sl.c_set(sl.comp, sl.c_in_vr, sl.n_in, sl.c_in_val)
                 if st > 1:
                     raise CallFailed(sl, "fmi2SetReal", st)
+        if sl.in_groups:
+            self._set_groups(sl, t)
+
+    def _set_groups(self, sl, t):
+        values = self.values
         for g in sl.in_groups:
-            values = self.values
             new = tuple(s(t) if s is not None else values[p] for p, s in zip(g.pos, g.sig))
             if new != g.last:
                 g.to_c(new)
@@ -150,8 +154,9 @@ class Execution:
             if st > 1:
                 raise CallFailed(sl, "fmi2GetReal", st)
             self.values[sl.out_start:sl.out_end] = sl.c_out_val[:]
-        for g in sl.out_groups:
-            self._get_group(sl, g)
+        if sl.out_groups:
+            for g in sl.out_groups:
+                self._get_group(sl, g)
 
     def _get_group(self, sl, g):
         st = g.c_get(sl.comp, g.c_vr, g.n, g.c_val)
