@@ -8,7 +8,9 @@ between for the others).
 """
 from __future__ import annotations
 
-__all__ = ["LOOPS", "CallFailed", "Interrupted", "fast_loop", "gauss_seidel_loop", "jacobi_loop"]
+from .ecco import fit
+
+__all__ = ["LOOPS", "CallFailed", "Interrupted", "fast_loop", "gauss_seidel_loop", "jacobi_loop", "ecco_loop"]
 
 
 class Interrupted(Exception):
@@ -74,7 +76,7 @@ def gauss_seidel_loop(x):
     outputs from the inputs at t + h."""
     plan, seq, set_inputs, get_outputs = x.plan, x.plan.slots, x.set_inputs, x.get_outputs
     t0, h, every, progress, record, tick = plan.t0, plan.h, plan.every, x.progress, x.record, x.tick
-    stop = x.stop
+    stop, bonds = x.stop, bool(x.accounts)
     pending = bool(plan.events)
     done = 0
     try:
@@ -88,6 +90,8 @@ def gauss_seidel_loop(x):
                         raise CallFailed(sl, "fmi2DoStep", st)
                 if (k + 1) % sl.m == 0:       # a slow instance's outputs appear at the end of its step
                     get_outputs(sl)
+            if bonds:
+                x.account(h, h)
             hit = pending and x.apply_events(k + 1)
             pending = x.event_pos < len(plan.events)
             for sl in seq:
@@ -112,7 +116,7 @@ def jacobi_loop(x):
     others, which see those refreshed outputs."""
     plan, seq, set_inputs, get_outputs = x.plan, x.plan.slots, x.set_inputs, x.get_outputs
     t0, h, every, progress, record, tick = plan.t0, plan.h, plan.every, x.progress, x.record, x.tick
-    stop = x.stop
+    stop, bonds = x.stop, bool(x.accounts)
     done = 0
     try:
         for k in range(plan.n_steps):
@@ -125,6 +129,8 @@ def jacobi_loop(x):
             for sl in seq:
                 if (k + 1) % sl.m == 0:
                     get_outputs(sl)
+            if bonds:
+                x.account(h, h)
             if x.event_pos < len(plan.events):
                 x.apply_events(k + 1)
             for sl in seq:
@@ -146,4 +152,57 @@ def jacobi_loop(x):
         x.steps = done
 
 
-LOOPS = {"fast": fast_loop, "gauss-seidel": gauss_seidel_loop, "jacobi": jacobi_loop}
+def ecco_loop(x):
+    """Energy-conservation-based step control (cosim.core.ecco): one Gauss-Seidel pass per step, as
+    :func:`gauss_seidel_loop` with every step multiple 1, at a step that the controller sets after each step
+    from the bonds' energy residuals. Time is ``t0 + K q`` with K a whole number of quanta q = h_min; a step is
+    cut to land on the next output point, time event or the stop time."""
+    plan, seq, set_inputs, get_outputs = x.plan, x.plan.slots, x.set_inputs, x.get_outputs
+    t0, q, every, progress, record, tick = plan.t0, plan.h, plan.every, x.progress, x.record, x.tick
+    stop, accounts, end = x.stop, x.accounts, plan.n_steps
+    ctl = type(plan.ecco)(**{k: getattr(plan.ecco, k) for k in plan.ecco.__dataclass_fields__})
+    n = ctl.start()                          # the step the controller asks for, in quanta
+    units, events = ctl.units, plan.events
+    K = done = 0
+    h_sum, h_lo, h_hi = 0.0, float("inf"), 0.0
+    try:
+        while K < end:
+            goal = min((K // every + 1) * every, end)
+            if x.event_pos < len(events):
+                goal = min(goal, max(events[x.event_pos][0], K + 1))
+            m = fit(units, n, goal - K)
+            t, h = t0 + K * q, m * q
+            for sl in seq:
+                set_inputs(sl, t)
+                st = sl.c_step(sl.comp, t, h, 1)
+                if st > 1:
+                    raise CallFailed(sl, "fmi2DoStep", st)
+                get_outputs(sl)
+            K += m
+            x.units = K
+            x.account(h, h)
+            n = ctl.next(n, ctl.error(accounts))
+            if plan.energy_correction:
+                x.correct(n * q)
+            hit = x.event_pos < len(events) and x.apply_events(K)
+            t1 = t0 + K * q
+            for sl in seq:
+                if sl.gs_refresh or (hit and sl.feed):
+                    set_inputs(sl, t1)
+                    get_outputs(sl)
+            done += 1
+            h_sum, h_lo, h_hi = h_sum + h, min(h_lo, h), max(h_hi, h)
+            if not K % every:
+                record(t1, K)
+            if not done & 255:
+                if stop[0]:
+                    raise Interrupted(stop[0])
+                if progress is not None:
+                    tick(K - 1)
+    finally:
+        x.steps = done
+        x.step_stats = {"steps": done, "mean_step": h_sum / done if done else 0.0, "min_step": h_lo if done else 0.0,
+                        "max_step": h_hi}
+
+
+LOOPS = {"fast": fast_loop, "gauss-seidel": gauss_seidel_loop, "jacobi": jacobi_loop, "ecco": ecco_loop}

@@ -20,6 +20,7 @@ import time as _time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+from .bonds import BondAccount
 from .fmi import STATUS, FmuError, Instance
 from .loops import LOOPS, CallFailed, Interrupted
 from .plan import Plan, compile_plan, order_instances
@@ -41,6 +42,8 @@ class RunResult:
     ended_by: dict | None = None   # {"instance", "time"} when an FMU ended the run itself
     interrupted: int = 0           # the signal that stopped the run (SIGINT, SIGTERM, SIGHUP), else 0
     notes: list = field(default_factory=list)      # what the user should know about the files
+    energy: dict = field(default_factory=dict)     # power bonds: name -> energy sent, received, residual [J]
+    step_stats: dict = field(default_factory=dict)  # ecco: number of steps, mean, min and max step [s]
 
 
 class InitLoopError(RuntimeError):
@@ -95,6 +98,11 @@ class Execution:
         self.steps = 0
         self.event_pos = 0
         self.stop = STOP
+        self.units = None          # ecco: the base steps (h_min) reached; fixed-step loops: = steps
+        self.step_stats = {}
+        by_name = {sl.name: sl for sl in plan.slots}
+        self.accounts = [BondAccount(b.bond, b.e_out, b.f_out, by_name[b.e_slot], b.e_j, by_name[b.f_slot], b.f_j,
+                                     b.q0) for b in plan.bonds]
         self.t_wall0 = self.t_progress = _time.perf_counter()
 
     # --- calls the loops make -------------------------------------------------------------------------------
@@ -108,6 +116,8 @@ class Execution:
                 values = self.values
                 new = tuple(sl.in_fac[j] * (s(t) if s is not None else values[sl.in_src[j]]) + sl.in_off[j]
                             for j, s in enumerate(sl.in_sig))
+                if sl.corr:
+                    new = self._corrected(sl, new)
             if sl.deriv:
                 self._set_derivatives(sl, t, new)
             if new != sl.last:
@@ -124,6 +134,29 @@ class Execution:
                 st = g.c_set(sl.comp, g.c_vr, g.n, g.c_val)
                 if st > 1:
                     raise CallFailed(sl, f"fmi2Set{g.kind}", st)
+
+    def _corrected(self, sl, new):
+        """The energy correction of the bonds whose effort this instance takes (Benedikt et al. 2013)."""
+        new = list(new)
+        for j, b in sl.corr:
+            new[j] += self.accounts[b].correction
+        return tuple(new)
+
+    def account(self, h, h_next):
+        """After a step of h [s], before any input is set again: each bond's power and energy residual; with
+        the energy correction, the effort correction for the coming step of h_next [s]. The largest scaled
+        residual is ecco's business (cosim.core.ecco)."""
+        values = self.values
+        for a in self.accounts:
+            a.step(values, h)
+        if self.plan.energy_correction:
+            self.correct(h_next)
+
+    def correct(self, h_next):
+        """Each bond's effort correction for a coming step of h_next [s]."""
+        fs, values = self.plan.correction_flow_scale, self.values
+        for a in self.accounts:
+            values[a.q0 + 5] = a.correct(h_next, fs)
 
     @staticmethod
     def _set_derivatives(sl, t, new):
@@ -233,6 +266,8 @@ class Execution:
             self.get_outputs(sl)
         for sl in plan.slots:
             self.set_inputs(sl, t0)
+        for a in self.accounts:
+            a.start(self.values)
         self._prepare_record()
 
     INIT_ITERATIONS = 100      # at most, for a group of instances whose initial values depend on each other
@@ -383,7 +418,9 @@ def _steps(x, res):
         try:
             LOOPS[plan.loop](x)
         finally:
-            res.steps, res.t_end = x.steps, plan.t0 + x.steps * plan.h
+            res.steps, res.t_end = x.steps, plan.t0 + (x.steps if x.units is None else x.units) * plan.h
+            res.energy = {a.bond.name: a.summary() for a in x.accounts}
+            res.step_stats = x.step_stats
     except CallFailed as e:
         t_end = x.ended_by(e.slot) if e.function == "fmi2DoStep" and e.status == 2 else None
         if t_end is None:

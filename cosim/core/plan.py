@@ -15,6 +15,8 @@ import ctypes
 import operator
 from dataclasses import dataclass, field
 
+from .bonds import BOND_QUANTITIES
+from .ecco import Ecco
 from .system import System, SystemConfigError
 
 __all__ = ["Plan", "Slot", "Group", "compile_plan", "order_instances", "init_groups"]
@@ -269,6 +271,7 @@ class Slot:
     typed_out: dict = field(default_factory=dict)   # FMI type -> Group of connected non-Real outputs
     typed_rec: dict = field(default_factory=dict)   # FMI type -> Group of recorded-only non-Real outputs
     deriv: bool = False                     # pass first-order derivatives of the Real inputs (canInterpolateInputs)
+    corr: list = field(default_factory=list)        # energy correction: (Real input index, bond index)
     gs_refresh: bool = False                # Gauss-Seidel: refresh its outputs at t + h after the pass
     last: tuple | None = None               # the input values last set (None: set them at the next chance)
 
@@ -276,7 +279,8 @@ class Slot:
     def plain(self):
         """Only Real inputs, only from connections without a transform: one itemgetter picks them."""
         return all(f == 1.0 and o == 0.0 for f, o in zip(self.in_fac, self.in_off)) and \
-            all(s is None for s in self.in_sig) and not self.typed_in and not self.typed_out and not self.deriv
+            all(s is None for s in self.in_sig) and not self.typed_in and not self.typed_out and not self.deriv \
+            and not self.corr
 
     def group(self, table, ftype):
         kind = FMI_TYPES[ftype][0]
@@ -332,6 +336,10 @@ class Plan:
     algorithm: str
     loop: str                   # "fast" or the algorithm's name
     init: list = field(default_factory=list)    # init_groups(): [(instance names, loop)]
+    bonds: list = field(default_factory=list)   # BondSpec per power bond
+    ecco: object = None                         # the ecco settings (algorithm ecco); h is then its h_min
+    energy_correction: bool = False
+    correction_flow_scale: float = 0.1
 
     def slot(self, name):
         return self.slots[self.order.index(name)]
@@ -356,17 +364,50 @@ def compile_plan(system: System, infos: dict) -> Plan:
     for sl in slots:
         sl.deriv = bool(system.input_derivatives and infos[sl.name].md.coSimulation.canInterpolateInputs and
                         sl.in_vr)
-    h, t0 = system.step, system.start_time
+    bonds = _bond_specs(system, infos, by_name, index)
+    h, t0 = system.base_step, system.start_time
     events = [(int(round((e.time - t0) / h)), e) for e in sorted(system.events, key=lambda e: e.time)]
     _mark_gs_refresh(system, slots)
     gs = system.algorithm == "gauss-seidel"
-    fast = gs and not events and all(sl.m == 1 and not sl.gs_refresh and sl.plain and not sl.typed_rec
-                                     for sl in slots)
-    types = [_var_of(infos, r).type for r in record]
+    fast = gs and not events and not bonds and all(sl.m == 1 and not sl.gs_refresh and sl.plain and
+                                                   not sl.typed_rec for sl in slots)
+    types = ["Real" if r.split(".", 1)[0] in {b.bond.name for b in bonds} else _var_of(infos, r).type
+             for r in record]
     return Plan(order, slots, len(index), index, record, types,
                 [("v", index[r]) if r in index else ("get", r) for r in record], constants, events, t0, h,
                 int(round((system.stop_time - t0) / h)), int(round(system.output_interval / h)), system.stop_time,
-                system.algorithm, "fast" if fast else system.algorithm, init_groups(system, infos))
+                system.algorithm, "fast" if fast else system.algorithm, init_groups(system, infos), bonds,
+                (system.ecco or Ecco()) if system.algorithm == "ecco" else None, system.energy_correction,
+                system.correction_flow_scale)
+
+
+@dataclass
+class BondSpec:
+    """Where a power bond's values are: value-store positions of the two outputs and of its recorded
+    quantities, and the slot and Real-input index of each input."""
+    bond: object
+    e_out: int
+    f_out: int
+    e_slot: str
+    e_j: int
+    f_slot: str
+    f_j: int
+    q0: int
+
+
+def _bond_specs(system, infos, by_name, index):
+    out = []
+    for b in system.bonds:
+        (bi, bv), (ai, av) = b.effort_to.split(".", 1), b.flow_to.split(".", 1)
+        q0 = len(index)
+        for q in BOND_QUANTITIES:
+            index[f"{b.name}.{q}"] = len(index)
+        e_j = by_name[bi].in_vr.index(infos[bi].var(bv).valueReference)
+        f_j = by_name[ai].in_vr.index(infos[ai].var(av).valueReference)
+        out.append(BondSpec(b, index[b.effort_from], index[b.flow_from], bi, e_j, ai, f_j, q0))
+        if system.energy_correction:
+            by_name[bi].corr.append((e_j, len(out) - 1))
+    return out
 
 
 def _var_of(infos, ref):
@@ -378,7 +419,8 @@ def _value_store(system, infos, order, record):
     """A slot per instance and the value store's layout: per instance its connected Real outputs (read after
     every step), its recorded-only Real outputs (read at output points), then its other outputs by type,
     connected (every step) or recorded only (at output points)."""
-    connected = {c.src for c in system.connections}
+    connected = {c.src for c in system.connections} | {r for b in system.bonds for r in (b.effort_from,
+                                                                                          b.flow_from)}
     needed = connected | set(record)
     slots, index = [], {}
 

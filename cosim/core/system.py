@@ -24,8 +24,17 @@ A system comes from Python (the dataclasses below) or from a ``[system]`` table 
     time = 15.0
     set = "bit.level"
     value = 0.29
+    [[system.bonds]]                    # a power bond: two connections carrying effort and flow (bonds.py)
+    effort_from = "td_motor.tau"
+    effort_to = "string.tau_td"
+    flow_from = "string.w_td"
+    flow_to = "td_motor.w"
+    energy_correction = false           # put back each step's energy residual in the next (Benedikt 2013)
+    [system.ecco]                       # with algorithm = "ecco": the step controller's settings (ecco.py)
+    h_min = 1e-4
+    h_max = 1e-2
     [system.record]
-    signals = ["rig.w_bit", "rig.w_td"] # default: every output of every instance
+    signals = ["rig.w_bit", "rig.w_td"] # default: every output of every instance; also "<bond>.<quantity>"
 """
 from __future__ import annotations
 
@@ -35,12 +44,14 @@ from pathlib import Path
 
 import numpy as np
 
+from .bonds import BOND_QUANTITIES, Bond, bond_connections, check_bonds
+from .ecco import ECCO_SPEC, Ecco
 from .fmi import load_fmu, typed_value
 from .loops import LOOPS
-from .schema import Key, REQUIRED, check_table, integer_at_least, one_of
+from .schema import Key, REQUIRED, check_table, integer_at_least, is_number, one_of
 
 __all__ = ["System", "Component", "Connection", "Signal", "Event", "SystemConfigError", "parse_system",
-           "SIGNAL_KINDS", "ALGORITHMS", "is_whole_multiple", "typed_value", "SIGNAL_TYPES"]
+           "SIGNAL_KINDS", "ALGORITHMS", "is_whole_multiple", "typed_value", "SIGNAL_TYPES", "Bond", "Ecco"]
 
 # the master's algorithms: the loops of cosim.core.loops ("fast" is a faster form of Gauss-Seidel, chosen by
 # the plan, not by a user)
@@ -182,6 +193,15 @@ class System:
     output_interval: float = 1e-3
     start_time: float = 0.0
     input_derivatives: bool = False   # pass first-order input derivatives to FMUs that can interpolate inputs
+    bonds: list = field(default_factory=list)      # power bonds (cosim.core.bonds.Bond)
+    energy_correction: bool = False   # feed each bond's energy residual back into the next step (bonds.py)
+    correction_flow_scale: float = 0.1  # flow below which the correction fades out (f / (f^2 + f_s^2)) [flow unit]
+    ecco: Ecco | None = None          # the ecco algorithm's settings (None: the defaults)
+
+    @property
+    def base_step(self):
+        """The time quantum: the step, or with ecco the smallest step (every ecco step is a multiple)."""
+        return (self.ecco or Ecco()).h_min if self.algorithm == "ecco" else self.step
 
     def validate(self) -> dict:
         """Check everything against the model descriptions; return {instance: FmuInfo} (what was read), or raise
@@ -194,6 +214,7 @@ class System:
                 infos[n] = info
         self._check_references(infos, problems)
         self._check_capabilities(infos, problems)
+        self._check_energy(infos, problems)
         if problems:
             raise SystemConfigError(problems)
         return infos
@@ -206,11 +227,12 @@ class System:
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 problems.append(f"{name} must be a finite number > 0 s, got {v!r}")
         if not problems:
-            if not is_whole_multiple(self.stop_time - self.start_time, self.step):
-                problems.append(f"stop_time {self.stop_time} s must be a whole multiple of the step {self.step} s")
-            if not is_whole_multiple(self.output_interval, self.step):
-                problems.append(f"output_interval {self.output_interval} s must be a whole multiple of the step "
-                                f"{self.step} s")
+            h, what = self.base_step, "the step" if self.algorithm != "ecco" else "ecco's h_min"
+            if not is_whole_multiple(self.stop_time - self.start_time, h):
+                problems.append(f"stop_time {self.stop_time} s must be a whole multiple of {what} {h} s")
+            if not is_whole_multiple(self.output_interval, h):
+                problems.append(f"output_interval {self.output_interval} s must be a whole multiple of {what} "
+                                f"{h} s")
             elif self.output_interval > self.stop_time - self.start_time + 1e-12:
                 problems.append(f"output_interval {self.output_interval} s is longer than the run "
                                 f"({self.stop_time - self.start_time:g} s): only the first point would be recorded")
@@ -233,7 +255,10 @@ class System:
                             f"it has binaries for: {info.binaries() or 'none'}")
         if not (isinstance(inst.step_multiple, int) and inst.step_multiple >= 1):
             problems.append(f"instance {n}: step_multiple must be an integer >= 1, got {inst.step_multiple!r}")
-        elif not is_whole_multiple(self.stop_time - self.start_time, self.step * inst.step_multiple):
+        elif self.algorithm == "ecco" and inst.step_multiple != 1:
+            problems.append(f"instance {n}: ecco steps every instance at its own adaptive step; step_multiple "
+                            f"must be 1, got {inst.step_multiple}")
+        elif not is_whole_multiple(self.stop_time - self.start_time, self.base_step * inst.step_multiple):
             problems.append(f"instance {n}: its step {inst.step_multiple} x {self.step} s does not divide the run "
                             f"length {self.stop_time - self.start_time} s")
         settable = sorted(x.name for x in info.md.modelVariables if x.causality in ("parameter", "input"))
@@ -262,6 +287,24 @@ class System:
             if len(names) > 1:
                 problems.append(f"instances {names}: their FMU {infos[names[0]].name} can be instantiated only "
                                 "once per process (canBeInstantiatedOnlyOncePerProcess); keep one of them")
+
+    def _check_energy(self, infos, problems):
+        """Bonds, and what ecco and the energy correction need: bonds, and (ecco) FMUs that take variable steps."""
+        check_bonds(self, infos, problems)
+        if self.algorithm == "ecco":
+            problems += (self.ecco or Ecco()).problems()
+            if not self.bonds:
+                problems.append("algorithm ecco steers the step by the energy residual of power bonds; declare at "
+                                "least one [[system.bonds]]")
+            for n, info in infos.items():
+                if not info.md.coSimulation.canHandleVariableCommunicationStepSize:
+                    problems.append(f"instance {n}: ecco varies the communication step, and FMU {info.name} does "
+                                    "not declare canHandleVariableCommunicationStepSize")
+        if self.energy_correction and not self.bonds:
+            problems.append("energy_correction corrects the efforts of power bonds; declare at least one "
+                            "[[system.bonds]]")
+        if not (is_number(self.correction_flow_scale) and self.correction_flow_scale > 0):
+            problems.append(f"correction_flow_scale must be a number > 0, got {self.correction_flow_scale!r}")
 
     def _check_references(self, infos, problems):
         """Every "instance.variable" named by a connection, signal, event or the record list."""
@@ -314,7 +357,13 @@ class System:
             if not (self.start_time <= e.time <= self.stop_time):
                 problems.append(f"event on {e.dst!r} at {e.time} s is outside [{self.start_time}, "
                                 f"{self.stop_time}] s")
+        bonds = {b.name for b in self.bonds}
         for r in self.record or []:
+            head, _, q = r.partition(".")
+            if head in bonds:
+                if q not in BOND_QUANTITIES:
+                    problems.append(f"record {r!r}: a bond records one of {list(BOND_QUANTITIES)}, not {q!r}")
+                continue
             ref(r, ("output", "input", "parameter", "local"), "record")
 
 
@@ -349,7 +398,12 @@ def _check_signal(s, var, problems):
 SYSTEM_SPEC = {"algorithm": Key("string", "gauss-seidel", one_of(ALGORITHMS)),
                "instances": Key("table", doc="[system.instances.NAME] tables"),
                "connections": Key("list", []), "signals": Key("list", []), "events": Key("list", []),
-               "record": Key("table", {}), "input_derivatives": Key("bool", False)}
+               "record": Key("table", {}), "input_derivatives": Key("bool", False), "bonds": Key("list", []),
+               "energy_correction": Key("bool", False), "correction_flow_scale": Key("number", 0.1),
+               "ecco": Key("table", {})}
+BOND_SPEC = {"name": Key("string", ""), "effort_from": Key("string", doc="A.effort output"),
+             "effort_to": Key("string", doc="B.effort input"), "flow_from": Key("string", doc="B.flow output"),
+             "flow_to": Key("string", doc="A.flow input")}
 INSTANCE_SPEC = {"fmu": Key("string", doc="fmu = <name or path of an .fmu>"),
                  "step_multiple": Key("integer", 1, integer_at_least(1)), "parameters": Key("table", {})}
 CONNECTION_SPEC = {"from": Key("string", doc="instance.output"), "to": Key("string", doc="instance.input"),
@@ -393,10 +447,19 @@ def parse_system(d: dict, stop_time, step, output_interval, resolve_fmu=Path, ba
         if len(v) == len(EVENT_SPEC):
             events.append(Event(v["time"], v["set"], v["value"]))
     record = check_table(RECORD_SPEC, top.get("record", {}), "[system.record]", problems).get("signals")
+    bonds = []
+    for j, b in enumerate(top.get("bonds", [])):
+        v = check_table(BOND_SPEC, b, f"[[system.bonds]] #{j + 1}", problems)
+        if len(v) == len(BOND_SPEC):
+            bonds.append(Bond(v["effort_from"], v["effort_to"], v["flow_from"], v["flow_to"], v["name"]))
+    connections += [Connection(a, b) for a, b in bond_connections(bonds, connections)]
+    ecco = check_table(ECCO_SPEC, top.get("ecco", {}), "[system.ecco]", problems)
     if problems:
         raise SystemConfigError(problems)
     return System(instances, connections, signals, events, record, top["algorithm"], step, stop_time,
-                  output_interval, input_derivatives=top.get("input_derivatives", False))
+                  output_interval, input_derivatives=top.get("input_derivatives", False), bonds=bonds,
+                  energy_correction=top.get("energy_correction", False),
+                  correction_flow_scale=top.get("correction_flow_scale", 0.1), ecco=Ecco(**ecco))
 
 
 def _parse_signal(s, j, base, problems):
