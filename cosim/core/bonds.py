@@ -150,10 +150,12 @@ class BondAccount:
         return d
 
     def correct(self, h_next, flow_scale):
-        """Benedikt et al. (2013): the effort B takes in the coming step carries back the energy the last step
-        lost, dE / (h f), with the flow regularized near zero (f / (f^2 + f_s^2)) so a stuck bit gets none."""
+        """Benedikt et al. (2013): the effort B takes in the coming step carries back the energy the coupling
+        has lost so far, E_residual / (h f), with the flow regularized near zero (f / (f^2 + f_s^2)) so a
+        stuck bit gets none. The sum, not the last dE: a correction's own energy shows in the next dE (B takes
+        an effort A did not send), so correcting by dE alone would undo the last correction every other step."""
         f = self.f_prev
-        self.correction = self.dE * f / (h_next * (f * f + flow_scale * flow_scale))
+        self.correction = self.residual * f / (h_next * (f * f + flow_scale * flow_scale))
         return self.correction
 
     def summary(self):
