@@ -105,3 +105,17 @@ def test_ladder_and_fit():
     assert u[:8] == list(range(1, 9)) and u[-1] == 100 and all(b > a for a, b in zip(u, u[1:]))
     assert len(u) < 30
     assert fit(u, 12.7) == 11 and fit(u, 50, room=7) == 7 and fit(u, 0.3) == 1
+
+
+def test_bonds_round_trip_through_ssp_as_an_annotation(fmudir, tmp_path):
+    """Exported as a system annotation that the SSP 1.0 schema accepts (other tools skip it), read back."""
+    import zipfile
+    from cosim.interop.ssp import export_ssp, import_ssp, schema_problems
+    s = _components(fmudir, t_end=0.1)
+    path = export_ssp(s, tmp_path / "c.ssp")
+    with zipfile.ZipFile(path) as z:
+        z.extract("SystemStructure.ssd", tmp_path)
+    assert not schema_problems(tmp_path / "SystemStructure.ssd")
+    back = import_ssp(path)
+    assert [b.names + (b.name,) for b in back.bonds] == [b.names + (b.name,) for b in s.bonds]
+    back.validate()

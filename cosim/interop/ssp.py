@@ -27,7 +27,8 @@ SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
-NS = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP}
+BONDS = "urn:drillsim:ssp:power-bonds"          # our annotation of power bonds (other tools ignore it)
+NS = {"ssd": SSD, "ssc": SSC, "ssv": SSV, "osp": OSP, "pb": BONDS}
 for k, v in NS.items():
     ET.register_namespace(k, v)
 
@@ -105,6 +106,7 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
                                                          "endElement": b, "endConnector": bv})
         if c.factor != 1.0 or c.offset != 0.0:
             ET.SubElement(ce, _q("ssc", "LinearTransformation"), {"factor": repr(c.factor), "offset": repr(c.offset)})
+    _export_bonds(sysel, system)
     if units:
         ue = ET.SubElement(root, _q("ssd", "Units"))
         for u in sorted(units):
@@ -200,7 +202,28 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
         if n in instances:
             instances[n].step_multiple = max(1, round(hv / h))
     return System(instances, connections, _input_signals(instances), [], None, "jacobi", h, t1,
-                  output_interval or h, start_time=t0)
+                  output_interval or h, start_time=t0, bonds=_import_bonds(sysel))
+
+
+def _export_bonds(sysel, system):
+    """Power bonds as a system annotation (type ``org.drillsim.powerbonds``): one ``pb:PowerBond`` each with
+    the four variable names, in one ``pb:PowerBonds`` (an annotation holds one element). Tools that do not know
+    the type skip it (SSP 1.0, ssc:Annotation)."""
+    if not system.bonds:
+        return
+    ann = ET.SubElement(ET.SubElement(ET.SubElement(sysel, _q("ssd", "Annotations")), _q("ssc", "Annotation"),
+                                      {"type": "org.drillsim.powerbonds"}), _q("pb", "PowerBonds"))
+    for b in system.bonds:
+        ET.SubElement(ann, _q("pb", "PowerBond"), {"name": b.name, "effortFrom": b.effort_from,
+                                                   "effortTo": b.effort_to, "flowFrom": b.flow_from,
+                                                   "flowTo": b.flow_to})
+
+
+def _import_bonds(sysel):
+    from ..core.system import Bond
+    return [Bond(e.get("effortFrom"), e.get("effortTo"), e.get("flowFrom"), e.get("flowTo"), e.get("name", ""))
+            for a in sysel.findall(f"{_q('ssd', 'Annotations')}/{_q('ssc', 'Annotation')}")
+            if a.get("type") == "org.drillsim.powerbonds" for e in a.iter(_q("pb", "PowerBond"))]
 
 
 def _unpacked(path):

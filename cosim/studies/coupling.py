@@ -145,9 +145,97 @@ def energy_study(out="docs", build_dir=None, runs=ENERGY_RUNS, t_end=20.0, log=p
         log(_fmt(rows[-1]) + f", mean step {rows[-1]['mean_step']:.3g} s, |residual| {rows[-1]['abs_residual']:.3g} J")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    _write_energy(rows, out / "coupling_energy.md", t_end)
+    table = _write_energy(rows, out / "coupling_energy.md", t_end)
     _plot_energy(rows, out / "coupling_energy.png")
+    md = out / "coupling.md"
+    head = md.read_text().split("\n" + ENERGY_MARK)[0].rstrip("\n") if md.exists() else "# Coupling study"
+    md.write_text(head + "\n\n" + ENERGY_MARK + "\n" + ENERGY_DOC + "\n" + table + ENERGY_READING)
     return rows
+
+
+ENERGY_MARK = "## Power bonds and energy-based coupling"
+ENERGY_DOC = r"""
+Written by `energy_study` (cosim/studies/coupling.py): every coupling method on `components`, baseline, 0-20 s,
+against the reference trace. The goal of issue 15: stable at a mean step >= 5 ms, onset within 10 ms, period
+within 0.5 %, at a lower wall time than today's largest stable fixed step (Gauss-Seidel, 2 ms, fast loop).
+
+### The methods
+
+**Power bonds** (`[[system.bonds]]`, cosim/core/bonds.py). A bond is the pair of connections that carries an
+effort e (torque) from instance A to B and a flow f (speed) from B back to A. Over a communication step both
+sides hold their inputs while their outputs move, so the power A sends and the power B receives differ
+(Sadjina, Kyllingstad, Skjong & Pedersen 2017, "Energy conservation and power bonds in co-simulations:
+non-iterative adaptive step size control and error estimation", Engineering with Computers 33):
+
+    P_A = e_A(t) f_A,in,   P_B = e_B,in f_B(t)
+    dE_k = int_{t_k}^{t_k+1} (P_A - P_B) dt ~ h/2 [ f_A,in (e_A(t_k) + e_A(t_k+1)) - e_B,in (f_B(t_k) + f_B(t_k+1)) ]
+
+(trapezoid over the outputs, inputs as held). The master sums dE per bond for every algorithm once a system
+declares bonds: `RunResult.energy[bond]` (sent, received, residual, sum of |dE|, largest |dE|), recordable as
+`<bond>.P_sent`, `.P_received`, `.dE`, `.E_residual`, `.E_received`, `.correction`. With bonds the general
+Gauss-Seidel loop runs instead of the fast one; its numbers are the same to the bit (tests/test_energy.py).
+
+**ECCO** (`algorithm = "ecco"`, `[system.ecco]`, cosim/core/ecco.py), Sadjina et al. 2017 as in libcosim's
+`ecco_algorithm`: the error of a step is the root mean square over the N bonds of the residual scaled by
+tolerances and the step's energy level E_i = max(|int P_A|, |int P_B|),
+
+    eps_k = sqrt( 1/N sum_i ( |dE_i| / (atol + rtol E_i) )^2 )
+
+and a PI controller sets the next step, h_k+1 = clamp(h_k clamp(s eps_k^-(kI+kP) eps_k-1^kP, r_min, r_max),
+h_min, h_max), with libcosim's defaults s = 0.8, r_min = 0.2, r_max = 1.5, atol = rtol = 1e-4, kP = 0.2,
+kI = 0.15. Non-iterative (no step is repeated). Each step is a Gauss-Seidel pass. Every FMU must declare
+canHandleVariableCommunicationStepSize and have step_multiple 1 (refused otherwise). Steps are whole multiples
+of h_min on a ladder of about four values an octave, so time is an integer count of h_min and our FMUs, which
+cache a matrix exponential per step, see few distinct steps. **Output grid:** a step is cut to the largest
+ladder value that lands on the next output point (or time event, or the stop time), so results are recorded at
+exactly t0 + j * output_interval; the controller keeps its own (uncut) step. The study records every h_max.
+
+**Energy correction** (`energy_correction = true`, any algorithm), after Benedikt, Watzenig & Hofer 2013,
+"Modelling and analysis of the non-iterative coupling of multi-engineering systems" (NEPCE, the nearly
+energy-preserving coupling element): the effort that B takes in the next step carries back the energy the
+coupling has lost so far,
+
+    e_B,in(k+1) = e_A(t_k+1) + R_k f / (h_k+1 (f^2 + f_s^2)),   R_k = sum_{j<=k} dE_j,  f = f_B(t_k+1)
+
+with the flow regularized below f_s (`correction_flow_scale`, 0.1 rad/s) so that a stuck bit gets no
+correction. The sum R_k, not the last dE_k: the correction's own energy appears in the next dE (B takes an
+effort A did not send), and correcting by dE_k alone undoes the previous correction every other step (a
+pole at -1; it diverged at every step we tried).
+
+**Input extrapolation** (`input_derivatives = true`, already in the master): first-order derivatives through
+fmi2SetRealInputDerivatives to FMUs that declare canInterpolateInputs. Ours do not (pythonfmu 0.7 does not
+forward the call), so it was not measured on `components`.
+
+**TLM** (transmission-line coupling of a split string): not built; see the reading below.
+
+### Results
+"""
+ENERGY_READING = r"""
+![coupling methods](coupling_energy.png)
+
+### Reading it
+
+- **The goal is not reached.** No method keeps `components` stable at a mean step of 5 ms. ECCO is stable
+  at every h_max tried, with errors as small as fixed Gauss-Seidel at 2 ms (onset within 2 ms, period within
+  0.03 %), but its mean step settles at 1.4-2 ms whatever h_max and tolerances: the step grows until the
+  coupled system goes unstable, the residual jumps, and the controller cuts the step (short excursions of the
+  top-drive speed of ~0.1 rad/s, tests/test_energy.py). Its wall time is about that of fixed Gauss-Seidel at
+  2 ms (the number of steps is similar).
+- **Why: the speed loop, not the mechanical bond.** The SpeedController is its own FMU: its output is held
+  over each step. With the paper's gains the loop crosses over near 120 Hz with ~20 deg of phase margin,
+  which a hold of h/2 uses up at about 1 ms. `rig_pi` (the whole plant in one FMU, the PI outside) shows
+  this without any mechanical cut: unstable above 1 ms. In `components` Gauss-Seidel gets to 2.5 ms because
+  the string takes the motor torque from the end of the step (a lead that partly cancels the hold's lag). No
+  correction on the torque/speed bonds can remove the hold in the controller signal; the energy residual
+  only sees its effect. A split at 5 ms needs the speed controller inside the motor FMU (a vendor "drive"
+  FMU: motor + controller), or a controller sampled at its own rate below 1 ms.
+- **Energy correction** removes the residual where the coupling is stable (Jacobi at 0.25 ms: sum |dE|
+  0.0037 J -> 0.00013 J) but does not widen the stable range, and with Gauss-Seidel it makes it narrower
+  (unstable at 1 ms): the corrected torque is one more term with a step's delay in the speed loop.
+- **TLM** was not built: the limit is the controller signal, which a transmission line on the string does not
+  touch, and there is no DrillString section cut in the study yet.
+- Wall times depend on the machine load (2 shared cores); compare within one table only.
+"""
 
 
 def _write_energy(rows, path, t_end):
@@ -159,8 +247,9 @@ def _write_energy(rows, path, t_end):
         err = (f"{r['onset_err']:+.2e} | {r['period_err']:+.2e}") if r["stable"] else " | "
         lines.append(f"| {r['algorithm']} | {r['step']:g} | {tol} | {'yes' if r['stable'] else '**no**'} | {err} | "
                      f"{res} | {r['steps']} | {r['mean_step']:.3g} | {r['wall_s']:.2f} |")
-    Path(path).write_text(f"Baseline scenario, components layout, 0-{t_end:g} s (`energy_study`).\n\n" +
-                          "\n".join(lines) + "\n")
+    table = "\n".join(lines) + "\n"
+    Path(path).write_text(f"Baseline scenario, components layout, 0-{t_end:g} s (`energy_study`).\n\n" + table)
+    return table
 
 
 def _plot_energy(rows, path):
@@ -268,7 +357,9 @@ def _write(rows, path, t_end):
           "- `components` (the motor/shaft cut of the Modelica Standard Library) adds a step of delay in the "
           "torque path: Gauss-Seidel is stable to 2 ms, Jacobi only to 0.25 ms. Both converge to the reference "
           "as the step shrinks (first order; tests/test_fmus.py).", ""]
-    Path(path).write_text("\n".join(lines))
+    old = Path(path).read_text() if Path(path).exists() else ""
+    keep = old[old.index("\n" + ENERGY_MARK):] if "\n" + ENERGY_MARK in old else ""
+    Path(path).write_text("\n".join(lines) + keep)
 
 
 def _plot(rows, path):
