@@ -162,7 +162,7 @@ def ecco_loop(x):
     stop, accounts, end = x.stop, x.accounts, plan.n_steps
     ctl = type(plan.ecco)(**{k: getattr(plan.ecco, k) for k in plan.ecco.__dataclass_fields__})
     n = ctl.start()                          # the step the controller asks for, in quanta
-    units, events = ctl.units, plan.events
+    units, events, at_h = ctl.units, plan.events, plan.index["ecco.h"]
     K = done = 0
     h_sum, h_lo, h_hi = 0.0, float("inf"), 0.0
     try:
@@ -182,6 +182,7 @@ def ecco_loop(x):
             x.units = K
             x.account(h, h)
             n = ctl.next(n, ctl.error(accounts))
+            x.values[at_h] = n * q
             if plan.energy_correction:
                 x.correct(n * q)
             hit = x.event_pos < len(events) and x.apply_events(K)

@@ -268,6 +268,8 @@ class Execution:
             self.set_inputs(sl, t0)
         for a in self.accounts:
             a.start(self.values)
+        if plan.ecco is not None:
+            self.values[plan.index["ecco.h"]] = plan.ecco.h_start
         self._prepare_record()
 
     INIT_ITERATIONS = 100      # at most, for a group of instances whose initial values depend on each other

@@ -365,14 +365,16 @@ def compile_plan(system: System, infos: dict) -> Plan:
         sl.deriv = bool(system.input_derivatives and infos[sl.name].md.coSimulation.canInterpolateInputs and
                         sl.in_vr)
     bonds = _bond_specs(system, infos, by_name, index)
+    if system.algorithm == "ecco":
+        index["ecco.h"] = len(index)             # the ecco controller's step, recordable
     h, t0 = system.base_step, system.start_time
     events = [(int(round((e.time - t0) / h)), e) for e in sorted(system.events, key=lambda e: e.time)]
     _mark_gs_refresh(system, slots)
     gs = system.algorithm == "gauss-seidel"
     fast = gs and not events and not bonds and all(sl.m == 1 and not sl.gs_refresh and sl.plain and
                                                    not sl.typed_rec for sl in slots)
-    types = ["Real" if r.split(".", 1)[0] in {b.bond.name for b in bonds} else _var_of(infos, r).type
-             for r in record]
+    ours = {b.bond.name for b in bonds} | ({"ecco"} if system.algorithm == "ecco" else set())
+    types = ["Real" if r.split(".", 1)[0] in ours else _var_of(infos, r).type for r in record]
     return Plan(order, slots, len(index), index, record, types,
                 [("v", index[r]) if r in index else ("get", r) for r in record], constants, events, t0, h,
                 int(round((system.stop_time - t0) / h)), int(round(system.output_interval / h)), system.stop_time,

@@ -34,7 +34,8 @@ A system comes from Python (the dataclasses below) or from a ``[system]`` table 
     h_min = 1e-4
     h_max = 1e-2
     [system.record]
-    signals = ["rig.w_bit", "rig.w_td"] # default: every output of every instance; also "<bond>.<quantity>"
+    signals = ["rig.w_bit", "rig.w_td"] # default: every output of every instance; also "<bond>.<quantity>",
+                                        # and with ecco "ecco.h" (the step its controller asks for)
 """
 from __future__ import annotations
 
@@ -364,6 +365,8 @@ class System:
                 if q not in BOND_QUANTITIES:
                     problems.append(f"record {r!r}: a bond records one of {list(BOND_QUANTITIES)}, not {q!r}")
                 continue
+            if r == "ecco.h" and self.algorithm == "ecco" and "ecco" not in self.instances:
+                continue                    # the step the ecco controller asks for [s]
             ref(r, ("output", "input", "parameter", "local"), "record")
 
 

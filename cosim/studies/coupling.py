@@ -81,7 +81,7 @@ def _method_system(sc, method, h, build_dir, t_end, ecco=None):
         s.output_interval = h
     else:
         s.output_interval = max(1, round(1e-3 / h)) * h
-    s.record = [r for r in s.record if r.endswith((".w_bit", ".w_td"))]
+    s.record = [r for r in s.record if r.endswith((".w_bit", ".w_td"))] + (["ecco.h"] if alg == "ecco" else [])
     return s
 
 
@@ -91,7 +91,10 @@ def method_row(sc, method, h, build_dir, ref, t_end, ecco=None):
     s = _method_system(sc, method, h, build_dir, t_end, ecco)
     mem = MemoryWriter()
     r = run(s, writers=[mem])
-    row = _metrics(sc, mem.data(), r, ref, t_end)
+    d = mem.data()
+    row = _metrics(sc, d, r, ref, t_end)
+    if "ecco.h" in d:
+        row["_trace"] = (d["time"], d["ecco.h"], d["string.w_td"])
     row.update(layout="components", algorithm=method, step=h, steps=r.steps,
                mean_step=r.step_stats.get("mean_step", h) if r.step_stats else h,
                residual=sum(abs(e["residual_J"]) for e in r.energy.values()),
@@ -215,25 +218,42 @@ ENERGY_READING = r"""
 
 ### Reading it
 
-- **The goal is not reached.** No method keeps `components` stable at a mean step of 5 ms. ECCO is stable
-  at every h_max tried, with errors as small as fixed Gauss-Seidel at 2 ms (onset within 2 ms, period within
-  0.03 %), but its mean step settles at 1.4-2 ms whatever h_max and tolerances: the step grows until the
-  coupled system goes unstable, the residual jumps, and the controller cuts the step (short excursions of the
-  top-drive speed of ~0.1 rad/s, tests/test_energy.py). Its wall time is about that of fixed Gauss-Seidel at
-  2 ms (the number of steps is similar).
-- **Why: the speed loop, not the mechanical bond.** The SpeedController is its own FMU: its output is held
-  over each step. With the paper's gains the loop crosses over near 120 Hz with ~20 deg of phase margin,
-  which a hold of h/2 uses up at about 1 ms. `rig_pi` (the whole plant in one FMU, the PI outside) shows
-  this without any mechanical cut: unstable above 1 ms. In `components` Gauss-Seidel gets to 2.5 ms because
-  the string takes the motor torque from the end of the step (a lead that partly cancels the hold's lag). No
-  correction on the torque/speed bonds can remove the hold in the controller signal; the energy residual
-  only sees its effect. A split at 5 ms needs the speed controller inside the motor FMU (a vendor "drive"
-  FMU: motor + controller), or a controller sampled at its own rate below 1 ms.
+- **The goal is not reached.** No method keeps `components` stable at a mean step of 5 ms. ECCO is stable at
+  every h_max (2, 5, 10 ms) and tolerance (1e-5 .. 1e-3) tried, with errors like those of fixed Gauss-Seidel
+  at 2 ms (onset within 2 ms, 7.7 ms at the loosest tolerance; period within 0.03 %), but its mean step
+  settles at 1.4-2 ms whatever h_max and the tolerances: the step grows until the coupled system goes
+  unstable, the residual jumps and the controller cuts the step (excursions of the top-drive speed of up to
+  ~0.1 rad/s; right panel). Its wall time is not lower than fixed Gauss-Seidel at 2 ms (fast loop): best of
+  three interleaved runs on the shared machine 1.20 s (ecco, h_max 10 ms) vs 0.82 s; the step count is
+  similar (12 200 vs 10 000) and the ecco loop is the general one (Python calls per instance and step).
+- **Why: the speed loop crosses the cut and is faster than any 5 ms sampling.** With the paper's gains the
+  top-drive speed loop (SpeedController -> DCMotor -> the string's top DOF J_td -> SpeedController) crosses
+  over near 120 Hz (750 rad/s) with ~20 deg of phase margin. Every signal of that loop, the controller's
+  voltage and the bond's torque and speed, is sampled at the communication step; above h = pi / 750 s =
+  4.2 ms the loop's crossover is beyond the Nyquist frequency of the exchange, which no non-iterative
+  coupling of held (or extrapolated) samples can reproduce. Measured: Gauss-Seidel stable at 2.5 ms,
+  unstable at 4 ms; `rig_pi` (whole plant in one FMU, only the PI outside) unstable above 1 ms. With kp
+  lowered 10x (0.2 V s/rad, crossover ~10x lower) fixed Gauss-Seidel runs `components` stably at 5 ms
+  (onset -9 ms, period -0.23 % against the kp = 2 reference); with kp = 0.5 it is unstable at 5 ms. The
+  energy residual of the bonds only sees the loop's oscillation; ECCO can only keep the step below the
+  limit, which it does.
+- **What would reach 5 ms:** a cut in which the speed loop stays inside one FMU: the drive FMU holding the
+  motor, its speed controller and the rotor inertia J_td, coupled to the string across the first string
+  spring (the top string mode is ~18 Hz: 11 steps a period at 5 ms). That needs a DrillString variant driven
+  by speed at its top (kinematics in, torque out) and a drive FMU; neither exists yet.
 - **Energy correction** removes the residual where the coupling is stable (Jacobi at 0.25 ms: sum |dE|
-  0.0037 J -> 0.00013 J) but does not widen the stable range, and with Gauss-Seidel it makes it narrower
-  (unstable at 1 ms): the corrected torque is one more term with a step's delay in the speed loop.
-- **TLM** was not built: the limit is the controller signal, which a transmission line on the string does not
-  touch, and there is no DrillString section cut in the study yet.
+  0.0037 J -> 0.00013 J, same onset and period) but does not widen the stable range (Jacobi 0.5 ms still
+  unstable). With Gauss-Seidel it hurts (unstable at 1 ms): there the string takes the torque of the end of
+  the step while the motor held the speed of its start, so dE_k = -(h/2)(P_k+1 - P_k) and the sum telescopes
+  to -(h/2)(P_now - P_0): no energy drifts away, and "putting back" the sum feeds half the change of the
+  power back into the torque, a delayed derivative action on a loop that is already at its limit. The
+  correction is meant for Jacobi-type coupling (both sides hold the other's value from the start of the step),
+  where Benedikt et al. derived it. ecco + correction is stable but takes 0.5 ms steps.
+- **Input extrapolation** could not be measured: our FMUs do not declare canInterpolateInputs (pythonfmu 0.7
+  does not forward fmi2SetRealInputDerivatives). By the argument above it would not lift the 4.2 ms bound.
+- **TLM** was not built: the limit is the speed loop, which a transmission line in the string does not touch,
+  and the string cannot yet be cut into two DrillString sections (both ends take torques; a section cut needs
+  the wave-variable interface of point 5 of issue 15).
 - Wall times depend on the machine load (2 shared cores); compare within one table only.
 """
 
@@ -256,7 +276,15 @@ def _plot_energy(rows, path):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    fig, ax = plt.subplots(1, 2, figsize=(10, 3.8), dpi=110)
+    fig, ax = plt.subplots(1, 3, figsize=(14, 3.8), dpi=110)
+    traced = [r for r in rows if "_trace" in r and r["step"] == max(x["step"] for x in rows)]
+    if traced:
+        t, h, w = traced[0]["_trace"]
+        ax[2].plot(t, h * 1e3, lw=0.6, label="ecco step [ms]")
+        ax[2].plot(t, (w - 2.0) * 10 + 5, lw=0.6, label="10 (w_td - 2) + 5 [rad/s]")
+        ax[2].set_xlabel("time [s]")
+        ax[2].set_title(f"{traced[0]['algorithm']}, h_max {traced[0]['step']:g} s", fontsize=8)
+        ax[2].legend(fontsize=7)
     for r in rows:
         c = "tab:green" if r["stable"] else "tab:red"
         mk = "s" if r["algorithm"].startswith("ecco") else "o"
