@@ -123,6 +123,7 @@ class BondAccount:
     dE: float = 0.0
     level: float = 0.0         # max(|P_A|, |P_B|) h of the last step [J]: the energy scale of the residual
     correction: float = 0.0    # effort added to B's input in the coming step [N m]
+    e_off0: float = 0.0        # the offset of the effort's own connection
     trace: list = field(default_factory=list)
 
     def start(self, values):

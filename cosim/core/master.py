@@ -103,6 +103,8 @@ class Execution:
         by_name = {sl.name: sl for sl in plan.slots}
         self.accounts = [BondAccount(b.bond, b.e_out, b.f_out, by_name[b.e_slot], b.e_j, by_name[b.f_slot], b.f_j,
                                      b.q0) for b in plan.bonds]
+        for a in self.accounts:
+            a.e_off0 = a.e_slot.in_off[a.e_j]
         self.t_wall0 = self.t_progress = _time.perf_counter()
 
     # --- calls the loops make -------------------------------------------------------------------------------
@@ -116,8 +118,6 @@ class Execution:
                 values = self.values
                 new = tuple(sl.in_fac[j] * (s(t) if s is not None else values[sl.in_src[j]]) + sl.in_off[j]
                             for j, s in enumerate(sl.in_sig))
-                if sl.corr:
-                    new = self._corrected(sl, new)
             if sl.deriv:
                 self._set_derivatives(sl, t, new)
             if new != sl.last:
@@ -135,13 +135,6 @@ class Execution:
                 if st > 1:
                     raise CallFailed(sl, f"fmi2Set{g.kind}", st)
 
-    def _corrected(self, sl, new):
-        """The energy correction of the bonds whose effort this instance takes (Benedikt et al. 2013)."""
-        new = list(new)
-        for j, b in sl.corr:
-            new[j] += self.accounts[b].correction
-        return tuple(new)
-
     def account(self, h, h_next):
         """After a step of h [s], before any input is set again: each bond's power and energy residual; with
         the energy correction, the effort correction for the coming step of h_next [s]. The largest scaled
@@ -153,10 +146,13 @@ class Execution:
             self.correct(h_next)
 
     def correct(self, h_next):
-        """Each bond's effort correction for a coming step of h_next [s]."""
+        """Each bond's effort correction for a coming step of h_next [s] (Benedikt et al. 2013), applied as the
+        offset of the effort's connection (its own offset plus the correction), so set_inputs needs nothing
+        extra: the receiving instance is on the general path (Slot.corr makes it not plain)."""
         fs, values = self.plan.correction_flow_scale, self.values
         for a in self.accounts:
-            values[a.q0 + 5] = a.correct(h_next, fs)
+            c = values[a.q0 + 5] = a.correct(h_next, fs)
+            a.e_slot.in_off[a.e_j] = a.e_off0 + c
 
     @staticmethod
     def _set_derivatives(sl, t, new):
