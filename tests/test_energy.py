@@ -119,3 +119,15 @@ def test_bonds_round_trip_through_ssp_as_an_annotation(fmudir, tmp_path):
     back = import_ssp(path)
     assert [b.names + (b.name,) for b in back.bonds] == [b.names + (b.name,) for b in s.bonds]
     back.validate()
+
+
+def test_ecco_interpolated_rows_on_a_finer_grid(fmudir):
+    """record = "interpolate": steps are not cut for the output grid; its rows lie on the grid, between the
+    communication points."""
+    s = _components(fmudir, "ecco", ecco=Ecco(h_max=5e-3, record="interpolate"))
+    s.output_interval = 1e-3
+    r, d = _run(s)
+    np.testing.assert_allclose(d["time"], np.arange(2001) * 1e-3, atol=1e-12)
+    assert r.step_stats["mean_step"] > 1e-3
+    _, ref = _run(_components(fmudir, "gauss-seidel", 2.5e-4))
+    np.testing.assert_allclose(d["string.w_td"][::10], ref["string.w_td"], atol=0.15)

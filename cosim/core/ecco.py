@@ -16,15 +16,17 @@ Defaults are libcosim's (s 0.8, r_min 0.2, r_max 1.5, atol = rtol 1e-4, kP 0.2, 
 step is never repeated. Steps here are whole multiples of h_min on a ladder of about four values an octave
 (1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 13, 16, 19, 23, 27, 32, ... x h_min): time stays an integer count of h_min
 (t = t0 + n h_min) and an FMU that caches its discretisation per step (ours) sees few distinct steps. A step
-is cut to the largest ladder value that lands on the next output point or time event, so results are
-recorded on the fixed output grid.
+is cut to the largest ladder value that lands on the next time event and the stop time; for the output grid,
+``record = "cut"`` (default) cuts steps to land on every output point too (rows are the FMUs' own values), and
+``record = "interpolate"`` leaves the steps alone and interpolates the grid's rows linearly between the two
+communication points around them (for an output grid finer than the steps).
 """
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
-from .schema import Key, positive
+from .schema import Key, one_of, positive
 
 __all__ = ["Ecco", "ECCO_SPEC", "ladder"]
 
@@ -42,12 +44,15 @@ class Ecco:
     r_max: float = 1.5
     kp: float = 0.2
     ki: float = 0.15
+    record: str = "cut"          # "cut": steps land on output points; "interpolate": rows interpolated in a step
 
     def problems(self):
         out = []
         if not 0 < self.h_min <= self.h_start <= self.h_max:
             out.append(f"[system.ecco]: needs 0 < h_min <= h_start <= h_max, got {self.h_min}, {self.h_start}, "
                        f"{self.h_max}")
+        if self.record not in RECORD_MODES:
+            out.append(f"[system.ecco]: record must be one of {list(RECORD_MODES)}, got {self.record!r}")
         if not 0 < self.r_min <= 1 <= self.r_max:
             out.append(f"[system.ecco]: needs 0 < r_min <= 1 <= r_max, got {self.r_min}, {self.r_max}")
         return out
@@ -102,5 +107,7 @@ def fit(units, x, room=None):
     return best
 
 
-ECCO_SPEC = {k: Key("number", getattr(Ecco, k), positive) for k in
-             ("h_min", "h_max", "h_start", "atol", "rtol", "safety", "r_min", "r_max", "kp", "ki")}
+RECORD_MODES = ("cut", "interpolate")
+ECCO_SPEC = {**{k: Key("number", getattr(Ecco, k), positive) for k in
+                ("h_min", "h_max", "h_start", "atol", "rtol", "safety", "r_min", "r_max", "kp", "ki")},
+             "record": Key("string", "cut", one_of(RECORD_MODES))}

@@ -165,9 +165,12 @@ def ecco_loop(x):
     units, events, at_h = ctl.units, plan.events, plan.index["ecco.h"]
     K = done = 0
     h_sum, h_lo, h_hi = 0.0, float("inf"), 0.0
+    interp = plan.ecco.record == "interpolate"
+    if interp:
+        last, due = x.point(t0, 0), every          # the row at t0, the next output point (quanta)
     try:
         while K < end:
-            goal = min((K // every + 1) * every, end)
+            goal = end if interp else min((K // every + 1) * every, end)
             if x.event_pos < len(events):
                 goal = min(goal, max(events[x.event_pos][0], K + 1))
             m = fit(units, n, goal - K)
@@ -193,7 +196,13 @@ def ecco_loop(x):
                     get_outputs(sl)
             done += 1
             h_sum, h_lo, h_hi = h_sum + h, min(h_lo, h), max(h_hi, h)
-            if not K % every:
+            if interp:
+                now = x.point(t1, K)
+                while due <= K:
+                    x.emit(last, now, t0 + due * q)
+                    due += every
+                last = now
+            elif not K % every:
                 record(t1, K)
             if not done & 255:
                 if stop[0]:

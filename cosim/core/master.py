@@ -326,6 +326,38 @@ class Execution:
             for w in writers:
                 w.row(row)
         self.record, self._pick = record, pick
+        if plan.ecco is not None and plan.ecco.record == "interpolate":
+            self._prepare_interpolation(record)
+
+    def _prepare_interpolation(self, record):
+        """ecco with record = "interpolate": every communication point is taken as a row (read and checked like
+        a recorded point, not written), and the rows of the output grid inside a step are interpolated linearly
+        between its two points (Real columns; the others hold the value of the step's start)."""
+        real = [j + 1 for j, typ in enumerate(self.plan.record_types) if typ == "Real"]
+        writers, rows = self.writers, []
+
+        class Keep:
+            def row(self, values):
+                rows.append(values)
+        keep = [Keep()]
+
+        def point(t, k):
+            writers[:], saved = keep, list(writers)    # the record closure writes to this very list
+            try:
+                record(t, k)
+            finally:
+                writers[:] = saved
+            return rows.pop()
+
+        def emit(a, b, t):
+            w = (t - a[0]) / (b[0] - a[0])
+            row = list(a)
+            row[0] = t
+            for j in real:
+                row[j] = a[j] + w * (b[j] - a[j])
+            for wr in writers:
+                wr.row(row)
+        self.point, self.emit = point, emit
 
     def ended_by(self, sl):
         """After fmi2Discard from sl's fmi2DoStep: the time it reached if it ended the run itself (fmi2Terminated

@@ -76,9 +76,9 @@ def _method_system(sc, method, h, build_dir, t_end, ecco=None):
     alg, corr, eco = METHODS[method]
     s = system_for(sc, layout="components", algorithm=alg, step=1e-4 if alg == "ecco" else h, build_dir=build_dir)
     s.stop_time, s.bonds, s.energy_correction = t_end, component_bonds(s), corr
-    if eco is not None:
-        s.ecco = Ecco(**{"h_max": h, **eco, **(ecco or {})})
-        s.output_interval = h
+    if eco is not None:          # recorded on the 1 ms grid, interpolated within steps (not cut to it)
+        s.ecco = Ecco(**{"h_max": h, "record": "interpolate", **eco, **(ecco or {})})
+        s.output_interval = 1e-3
     else:
         s.output_interval = max(1, round(1e-3 / h)) * h
     s.record = [r for r in s.record if r.endswith((".w_bit", ".w_td"))] + (["ecco.h"] if alg == "ecco" else [])
@@ -127,7 +127,7 @@ ENERGY_RUNS = (("gauss-seidel", 1e-3, None), ("gauss-seidel", 2e-3, None), ("gau
                ("gauss-seidel", 5e-3, None), ("jacobi", 2.5e-4, None), ("jacobi", 5e-4, None),
                ("gs+correction", 1e-3, None), ("gs+correction", 2e-3, None),
                ("jacobi+correction", 2.5e-4, None), ("jacobi+correction", 5e-4, None),
-               ("jacobi+correction", 1e-3, None), ("ecco", 2e-3, None), ("ecco", 5e-3, None), ("ecco", 1e-2, None),
+               ("jacobi+correction", 1e-3, None), ("ecco", 2.5e-3, None), ("ecco", 5e-3, None), ("ecco", 1e-2, None),
                ("ecco", 1e-2, {"atol": 1e-3, "rtol": 1e-3}), ("ecco", 1e-2, {"atol": 1e-5, "rtol": 1e-5}),
                ("ecco+correction", 1e-2, None))
 
@@ -283,6 +283,7 @@ def _plot_energy(rows, path):
         ax[2].plot(t, h * 1e3, lw=0.6, label="ecco step [ms]")
         ax[2].plot(t, (w - 2.0) * 10 + 5, lw=0.6, label="10 (w_td - 2) + 5 [rad/s]")
         ax[2].set_xlabel("time [s]")
+        ax[2].set_ylim(0, 1.15e3 * traced[0]["step"])
         ax[2].set_title(f"{traced[0]['algorithm']}, h_max {traced[0]['step']:g} s", fontsize=8)
         ax[2].legend(fontsize=7)
     for r in rows:
