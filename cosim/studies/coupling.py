@@ -218,14 +218,16 @@ ENERGY_READING = r"""
 
 ### Reading it
 
-- **The goal is not reached.** No method keeps `components` stable at a mean step of 5 ms. ECCO is stable at
-  every h_max (2, 5, 10 ms) and tolerance (1e-5 .. 1e-3) tried, with errors like those of fixed Gauss-Seidel
-  at 2 ms (onset within 2 ms, 7.7 ms at the loosest tolerance; period within 0.03 %), but its mean step
-  settles at 1.4-2 ms whatever h_max and the tolerances: the step grows until the coupled system goes
-  unstable, the residual jumps and the controller cuts the step (excursions of the top-drive speed of up to
-  ~0.1 rad/s; right panel). Its wall time is not lower than fixed Gauss-Seidel at 2 ms (fast loop): best of
-  three interleaved runs on the shared machine 1.20 s (ecco, h_max 10 ms) vs 0.82 s; the step count is
-  similar (12 200 vs 10 000) and the ecco loop is the general one (Python calls per instance and step).
+- **The goal is not reached.** No method keeps `components` stable at a mean step of 5 ms. ECCO is stable
+  at every h_max (2.5, 5, 10 ms) and tolerance (1e-5 .. 1e-3) tried, with errors like those of fixed
+  Gauss-Seidel at 2-2.5 ms (onset within 3 ms, 8 ms at the loosest tolerance; period within 0.03 %), but its
+  mean step settles at 1.8-2.5 ms whatever h_max and the tolerances: the step grows until the coupled system
+  goes unstable, the residual jumps and the controller cuts the step (right panel: the controller's step and
+  the top-drive speed; excursions of up to ~0.1 rad/s). Looser tolerances (1e-2) let the speed leave
+  2 +- 1 rad/s. Its wall time is not lower than fixed Gauss-Seidel at 2 ms (fast loop): best of three
+  interleaved runs on the shared machine 0.63 s (ecco, h_max 10 ms) vs 0.53 s (and 0.51 s for fixed
+  Gauss-Seidel at 2.5 ms with bonds); the step counts are similar (about 9 000 vs 10 000) and the ecco loop
+  is the general one (Python calls per instance and step). The wall column of the table is one run each.
 - **Why: the speed loop crosses the cut and is faster than any 5 ms sampling.** With the paper's gains the
   top-drive speed loop (SpeedController -> DCMotor -> the string's top DOF J_td -> SpeedController) crosses
   over near 120 Hz (750 rad/s) with ~20 deg of phase margin. Every signal of that loop, the controller's
@@ -251,9 +253,13 @@ ENERGY_READING = r"""
   where Benedikt et al. derived it. ecco + correction is stable but takes 0.5 ms steps.
 - **Input extrapolation** could not be measured: our FMUs do not declare canInterpolateInputs (pythonfmu 0.7
   does not forward fmi2SetRealInputDerivatives). By the argument above it would not lift the 4.2 ms bound.
-- **TLM** was not built: the limit is the speed loop, which a transmission line in the string does not touch,
-  and the string cannot yet be cut into two DrillString sections (both ends take torques; a section cut needs
-  the wave-variable interface of point 5 of issue 15).
+- **TLM** was not built. The limit is the speed loop, which a transmission line in the string does not touch;
+  and the whole string's own wave delay is sqrt(J_rod / k_string) = sqrt(1.06e-7 kg m2 / 0.2548 N m/rad) =
+  0.65 ms, so a physically exact line (delay = communication step) exists only for steps <= 0.65 ms, below
+  what fixed Gauss-Seidel already does. The study has no split-string case: cutting between two lumped
+  elements (5.6e-9 kg m2 on a 4.84 N m/rad spring, ~3e4 rad/s) is not stable at any practical step without
+  the wave-variable interface of point 5, and that interface at >= 1 ms would add a line longer than the
+  string.
 - Wall times depend on the machine load (2 shared cores); compare within one table only.
 """
 
