@@ -20,6 +20,7 @@ import time as _time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 
+from .bonds import BondAccount
 from .fmi import STATUS, FmuError, Instance
 from .loops import LOOPS, CallFailed, Interrupted
 from .plan import Plan, compile_plan, order_instances
@@ -41,6 +42,8 @@ class RunResult:
     ended_by: dict | None = None   # {"instance", "time"} when an FMU ended the run itself
     interrupted: int = 0           # the signal that stopped the run (SIGINT, SIGTERM, SIGHUP), else 0
     notes: list = field(default_factory=list)      # what the user should know about the files
+    energy: dict = field(default_factory=dict)     # power bonds: name -> energy sent, received, residual [J]
+    step_stats: dict = field(default_factory=dict)  # ecco: number of steps, mean, min and max step [s]
 
 
 class InitLoopError(RuntimeError):
@@ -95,6 +98,13 @@ class Execution:
         self.steps = 0
         self.event_pos = 0
         self.stop = STOP
+        self.units = None          # ecco: the base steps (h_min) reached; fixed-step loops: = steps
+        self.step_stats = {}
+        by_name = {sl.name: sl for sl in plan.slots}
+        self.accounts = [BondAccount(b.bond, b.e_out, b.f_out, by_name[b.e_slot], b.e_j, by_name[b.f_slot], b.f_j,
+                                     b.q0) for b in plan.bonds]
+        for a in self.accounts:
+            a.e_off0 = a.e_slot.in_off[a.e_j]
         self.t_wall0 = self.t_progress = _time.perf_counter()
 
     # --- calls the loops make -------------------------------------------------------------------------------
@@ -128,6 +138,25 @@ class Execution:
                 st = g.c_set(sl.comp, g.c_vr, g.n, g.c_val)
                 if st > 1:
                     raise CallFailed(sl, f"fmi2Set{g.kind}", st)
+
+    def account(self, h, h_next):
+        """After a step of h [s], before any input is set again: each bond's power and energy residual; with
+        the energy correction, the effort correction for the coming step of h_next [s]. The largest scaled
+        residual is ecco's business (cosim.core.ecco)."""
+        values = self.values
+        for a in self.accounts:
+            a.step(values, h)
+        if self.plan.energy_correction:
+            self.correct(h_next)
+
+    def correct(self, h_next):
+        """Each bond's effort correction for a coming step of h_next [s] (Benedikt et al. 2013), applied as the
+        offset of the effort's connection (its own offset plus the correction), so set_inputs needs nothing
+        extra: the receiving instance is on the general path (Slot.corr makes it not plain)."""
+        fs, values = self.plan.correction_flow_scale, self.values
+        for a in self.accounts:
+            c = values[a.q0 + 5] = a.correct(h_next, fs)
+            a.e_slot.in_off[a.e_j] = a.e_off0 + c
 
     @staticmethod
     def _set_derivatives(sl, t, new):
@@ -238,6 +267,10 @@ class Execution:
             self.get_outputs(sl)
         for sl in plan.slots:
             self.set_inputs(sl, t0)
+        for a in self.accounts:
+            a.start(self.values)
+        if plan.ecco is not None:
+            self.values[plan.index["ecco.h"]] = plan.ecco.h_start
         self._prepare_record()
 
     INIT_ITERATIONS = 100      # at most, for a group of instances whose initial values depend on each other
@@ -298,6 +331,38 @@ class Execution:
             for w in writers:
                 w.row(row)
         self.record, self._pick = record, pick
+        if plan.ecco is not None and plan.ecco.record == "interpolate":
+            self._prepare_interpolation(record)
+
+    def _prepare_interpolation(self, record):
+        """ecco with record = "interpolate": every communication point is taken as a row (read and checked like
+        a recorded point, not written), and the rows of the output grid inside a step are interpolated linearly
+        between its two points (Real columns; the others hold the value of the step's start)."""
+        real = [j + 1 for j, typ in enumerate(self.plan.record_types) if typ == "Real"]
+        writers, rows = self.writers, []
+
+        class Keep:
+            def row(self, values):
+                rows.append(values)
+        keep = [Keep()]
+
+        def point(t, k):
+            writers[:], saved = keep, list(writers)    # the record closure writes to this very list
+            try:
+                record(t, k)
+            finally:
+                writers[:] = saved
+            return rows.pop()
+
+        def emit(a, b, t):
+            w = (t - a[0]) / (b[0] - a[0])
+            row = list(a)
+            row[0] = t
+            for j in real:
+                row[j] = a[j] + w * (b[j] - a[j])
+            for wr in writers:
+                wr.row(row)
+        self.point, self.emit = point, emit
 
     def ended_by(self, sl):
         """After fmi2Discard from sl's fmi2DoStep: the time it reached if it ended the run itself (fmi2Terminated
@@ -388,7 +453,9 @@ def _steps(x, res):
         try:
             LOOPS[plan.loop](x)
         finally:
-            res.steps, res.t_end = x.steps, plan.t0 + x.steps * plan.h
+            res.steps, res.t_end = x.steps, plan.t0 + (x.steps if x.units is None else x.units) * plan.h
+            res.energy = {a.bond.name: a.summary() for a in x.accounts}
+            res.step_stats = x.step_stats
     except CallFailed as e:
         t_end = x.ended_by(e.slot) if e.function == "fmi2DoStep" and e.status == 2 else None
         if t_end is None:

@@ -18,7 +18,7 @@ import numpy as np
 from fmu_build.physics import metrics
 
 from ..core.master import run
-from ..core.system import ALGORITHMS
+from ..core.system import ALGORITHMS, Bond, Ecco
 from ..core.results import MemoryWriter, read_csv
 from ..rig.compare import REFERENCE_DIR
 from ..rig.fmus import ensure_fmus
@@ -26,7 +26,7 @@ from ..rig.layouts import COUPLING_LIMITS, LAYOUTS
 from ..rig.runner import system_for
 from ..rig.scenario import load
 
-__all__ = ["coupling_study", "STEPS", "write_limits"]
+__all__ = ["coupling_study", "STEPS", "write_limits", "METHODS", "energy_study", "component_bonds"]
 
 STEPS = (1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)
 
@@ -55,6 +55,264 @@ def _one(sc, layout, alg, h, build_dir, ref, t_end):
         row["w_bit_max_err"] = float(wb[m].max() - rwb[mr][rt[mr] <= t_end].max())
         row["rtf"] = t_end / r.wall_s
     return row
+
+
+def component_bonds(system):
+    """The power bonds of the ``components`` layout: top-drive motor <-> string top, J1 motor <-> J1."""
+    bonds = [Bond("td_motor.tau", "string.tau_td", "string.w_td", "td_motor.w", "top")]
+    if "bit_motor" in system.instances:
+        bonds.append(Bond("bit_motor.tau", "string.tau_bm", "string.w_bit", "bit_motor.w", "j1"))
+    return bonds
+
+
+# method -> (algorithm, energy correction, ecco settings or None); the step of a row is the fixed step, or ecco's
+# largest step
+METHODS = {"gauss-seidel": ("gauss-seidel", False, None), "jacobi": ("jacobi", False, None),
+           "gs+correction": ("gauss-seidel", True, None), "jacobi+correction": ("jacobi", True, None),
+           "ecco": ("ecco", False, {}), "ecco+correction": ("ecco", True, {})}
+
+
+def _method_system(sc, method, h, build_dir, t_end, ecco=None):
+    alg, corr, eco = METHODS[method]
+    s = system_for(sc, layout="components", algorithm=alg, step=1e-4 if alg == "ecco" else h, build_dir=build_dir)
+    s.stop_time, s.bonds, s.energy_correction = t_end, component_bonds(s), corr
+    if eco is not None:          # recorded on the 1 ms grid, interpolated within steps (not cut to it)
+        s.ecco = Ecco(**{"h_max": h, "record": "interpolate", **eco, **(ecco or {})})
+        s.output_interval = 1e-3
+    else:
+        s.output_interval = max(1, round(1e-3 / h)) * h
+    s.record = [r for r in s.record if r.endswith((".w_bit", ".w_td"))] + (["ecco.h"] if alg == "ecco" else [])
+    return s
+
+
+def method_row(sc, method, h, build_dir, ref, t_end, ecco=None):
+    """One run of ``components`` with a coupling method (:data:`METHODS`) vs the reference: the coupling
+    study's row plus the energy residual and the steps."""
+    s = _method_system(sc, method, h, build_dir, t_end, ecco)
+    mem = MemoryWriter()
+    r = run(s, writers=[mem])
+    d = mem.data()
+    row = _metrics(sc, d, r, ref, t_end)
+    if "ecco.h" in d:
+        row["_trace"] = (d["time"], d["ecco.h"], d["string.w_td"])
+    row.update(layout="components", algorithm=method, step=h, steps=r.steps,
+               mean_step=r.step_stats.get("mean_step", h) if r.step_stats else h,
+               residual=sum(abs(e["residual_J"]) for e in r.energy.values()),
+               abs_residual=sum(e["abs_residual_J"] for e in r.energy.values()),
+               received=sum(abs(e["received_J"]) for e in r.energy.values()), **(ecco or {}))
+    return row
+
+
+def _metrics(sc, d, r, ref, t_end):
+    row = {"wall_s": r.wall_s, "ok": r.success}
+    t = d["time"]
+    w_ref = sc.params.w_ref
+    wb = next(v for k, v in d.items() if k.endswith(".w_bit"))
+    wt = next(v for k, v in d.items() if k.endswith(".w_td"))
+    stable = r.success and np.all(np.isfinite(wt)) and np.max(np.abs(wt[t > 1.0] - w_ref)) < 1.0   # after start-up
+    row["stable"] = bool(stable)
+    if stable:
+        rt, rwb = ref["time"], ref["w_bit"]
+        row["onset_err"] = metrics.onset_time(t, wb, w_ref) - metrics.onset_time(rt, rwb, w_ref)
+        per, per_ref = metrics.period(t, wb, w_ref, 12, t_end), metrics.period(rt, rwb, w_ref, 12, t_end)
+        row["period_err"] = (per - per_ref) / per_ref if math.isfinite(per) else math.nan
+        m, mr = t >= 12, rt >= 12
+        row["w_bit_max_err"] = float(wb[m].max() - rwb[mr][rt[mr] <= t_end].max())
+        row["rtf"] = t_end / r.wall_s
+    return row
+
+
+# the energy study's runs: (method, step or ecco's largest step [s], ecco settings)
+ENERGY_RUNS = (("gauss-seidel", 1e-3, None), ("gauss-seidel", 2e-3, None), ("gauss-seidel", 2.5e-3, None),
+               ("gauss-seidel", 5e-3, None), ("jacobi", 2.5e-4, None), ("jacobi", 5e-4, None),
+               ("gs+correction", 1e-3, None), ("gs+correction", 2e-3, None),
+               ("jacobi+correction", 2.5e-4, None), ("jacobi+correction", 5e-4, None),
+               ("jacobi+correction", 1e-3, None), ("ecco", 2.5e-3, None), ("ecco", 5e-3, None), ("ecco", 1e-2, None),
+               ("ecco", 1e-2, {"atol": 1e-3, "rtol": 1e-3}), ("ecco", 1e-2, {"atol": 1e-5, "rtol": 1e-5}),
+               ("ecco+correction", 1e-2, None))
+
+
+def energy_study(out="docs", build_dir=None, runs=ENERGY_RUNS, t_end=20.0, log=print):
+    """Every coupling method (:data:`METHODS`) on ``components`` against the reference: stability, onset and
+    period error, energy residual, steps, wall time; plus the fast fixed-step Gauss-Seidel at 2 ms without
+    bonds (today's largest stable step, the wall time to beat). Writes ``out``/coupling_energy.md and .png."""
+    ensure_fmus(build_dir, log)
+    sc = load("baseline")
+    ref = read_csv(REFERENCE_DIR / "baseline.csv")
+    base = _one(sc, "components", "gauss-seidel", 2e-3, build_dir, ref, t_end)
+    base.update(algorithm="gauss-seidel (fast loop, no bonds)", steps=round(t_end / 2e-3), mean_step=2e-3)
+    rows = [base]
+    log(_fmt(base))
+    for method, h, eco in runs:
+        rows.append(method_row(sc, method, h, build_dir, ref, t_end, eco))
+        log(_fmt(rows[-1]) + f", mean step {rows[-1]['mean_step']:.3g} s, |residual| {rows[-1]['abs_residual']:.3g} J")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = _write_energy(rows, out / "coupling_energy.md", t_end)
+    _plot_energy(rows, out / "coupling_energy.png")
+    md = out / "coupling.md"
+    head = md.read_text().split("\n" + ENERGY_MARK)[0].rstrip("\n") if md.exists() else "# Coupling study"
+    md.write_text(head + "\n\n" + ENERGY_MARK + "\n" + ENERGY_DOC + "\n" + table + ENERGY_READING)
+    return rows
+
+
+ENERGY_MARK = "## Power bonds and energy-based coupling"
+ENERGY_DOC = r"""
+Written by `energy_study` (cosim/studies/coupling.py): every coupling method on `components`, baseline, 0-20 s,
+against the reference trace. The goal of issue 15: stable at a mean step >= 5 ms, onset within 10 ms, period
+within 0.5 %, at a lower wall time than today's largest stable fixed step (Gauss-Seidel, 2 ms, fast loop).
+
+### The methods
+
+**Power bonds** (`[[system.bonds]]`, cosim/core/bonds.py). A bond is the pair of connections that carries an
+effort e (torque) from instance A to B and a flow f (speed) from B back to A. Over a communication step both
+sides hold their inputs while their outputs move, so the power A sends and the power B receives differ
+(Sadjina, Kyllingstad, Skjong & Pedersen 2017, "Energy conservation and power bonds in co-simulations:
+non-iterative adaptive step size control and error estimation", Engineering with Computers 33):
+
+    P_A = e_A(t) f_A,in,   P_B = e_B,in f_B(t)
+    dE_k = int_{t_k}^{t_k+1} (P_A - P_B) dt ~ h/2 [ f_A,in (e_A(t_k) + e_A(t_k+1)) - e_B,in (f_B(t_k) + f_B(t_k+1)) ]
+
+(trapezoid over the outputs, inputs as held). The master sums dE per bond for every algorithm once a system
+declares bonds: `RunResult.energy[bond]` (sent, received, residual, sum of |dE|, largest |dE|), recordable as
+`<bond>.P_sent`, `.P_received`, `.dE`, `.E_residual`, `.E_received`, `.correction`. With bonds the general
+Gauss-Seidel loop runs instead of the fast one; its numbers are the same to the bit (tests/test_energy.py).
+
+**ECCO** (`algorithm = "ecco"`, `[system.ecco]`, cosim/core/ecco.py), Sadjina et al. 2017 as in libcosim's
+`ecco_algorithm`: the error of a step is the root mean square over the N bonds of the residual scaled by
+tolerances and the step's energy level E_i = max(|int P_A|, |int P_B|),
+
+    eps_k = sqrt( 1/N sum_i ( |dE_i| / (atol + rtol E_i) )^2 )
+
+and a PI controller sets the next step, h_k+1 = clamp(h_k clamp(s eps_k^-(kI+kP) eps_k-1^kP, r_min, r_max),
+h_min, h_max), with libcosim's defaults s = 0.8, r_min = 0.2, r_max = 1.5, atol = rtol = 1e-4, kP = 0.2,
+kI = 0.15. Non-iterative (no step is repeated). Each step is a Gauss-Seidel pass. Every FMU must declare
+canHandleVariableCommunicationStepSize and have step_multiple 1 (refused otherwise). Steps are whole multiples
+of h_min on a ladder of about four values an octave, so time is an integer count of h_min and our FMUs, which
+cache a matrix exponential per step, see few distinct steps. **Output grid:** a step is cut to the largest
+ladder value that lands on the next output point (or time event, or the stop time), so results are recorded at
+exactly t0 + j * output_interval; the controller keeps its own (uncut) step. The study records every h_max.
+
+**Energy correction** (`energy_correction = true`, any algorithm), after Benedikt, Watzenig & Hofer 2013,
+"Modelling and analysis of the non-iterative coupling of multi-engineering systems" (NEPCE, the nearly
+energy-preserving coupling element): the effort that B takes in the next step carries back the energy the
+coupling has lost so far,
+
+    e_B,in(k+1) = e_A(t_k+1) + R_k f / (h_k+1 (f^2 + f_s^2)),   R_k = sum_{j<=k} dE_j,  f = f_B(t_k+1)
+
+with the flow regularized below f_s (`correction_flow_scale`, 0.1 rad/s) so that a stuck bit gets no
+correction. The sum R_k, not the last dE_k: the correction's own energy appears in the next dE (B takes an
+effort A did not send), and correcting by dE_k alone undoes the previous correction every other step (a
+pole at -1; it diverged at every step we tried).
+
+**Input extrapolation** (`input_derivatives = true`, already in the master): first-order derivatives through
+fmi2SetRealInputDerivatives to FMUs that declare canInterpolateInputs. Ours do not (pythonfmu 0.7 does not
+forward the call), so it was not measured on `components`.
+
+**TLM** (transmission-line coupling of a split string): not built; see the reading below.
+
+### Results
+"""
+ENERGY_READING = r"""
+![coupling methods](coupling_energy.png)
+
+### Reading it
+
+- **The goal is not reached.** No method keeps `components` stable at a mean step of 5 ms. ECCO is stable
+  at every h_max (2.5, 5, 10 ms) and tolerance (1e-5 .. 1e-3) tried, with errors like those of fixed
+  Gauss-Seidel at 2-2.5 ms (onset within 3 ms, 8 ms at the loosest tolerance; period within 0.03 %), but its
+  mean step settles at 1.8-2.5 ms whatever h_max and the tolerances: the step grows until the coupled system
+  goes unstable, the residual jumps and the controller cuts the step (right panel: the controller's step and
+  the top-drive speed; excursions of up to ~0.1 rad/s). Looser tolerances (1e-2) let the speed leave
+  2 +- 1 rad/s. Its wall time is not lower than fixed Gauss-Seidel at 2 ms (fast loop): best of three
+  interleaved runs on the shared machine 0.63 s (ecco, h_max 10 ms) vs 0.53 s (and 0.51 s for fixed
+  Gauss-Seidel at 2.5 ms with bonds); the step counts are similar (about 9 000 vs 10 000) and the ecco loop
+  is the general one (Python calls per instance and step). The wall column of the table is one run each.
+- **Why: the speed loop crosses the cut and is faster than any 5 ms sampling.** With the paper's gains the
+  top-drive speed loop (SpeedController -> DCMotor -> the string's top DOF J_td -> SpeedController) crosses
+  over near 120 Hz (750 rad/s) with ~20 deg of phase margin. Every signal of that loop, the controller's
+  voltage and the bond's torque and speed, is sampled at the communication step; above h = pi / 750 s =
+  4.2 ms the loop's crossover is beyond the Nyquist frequency of the exchange, which no non-iterative
+  coupling of held (or extrapolated) samples can reproduce. Measured: Gauss-Seidel stable at 2.5 ms,
+  unstable at 4 ms; `rig_pi` (whole plant in one FMU, only the PI outside) unstable above 1 ms. With kp
+  lowered 10x (0.2 V s/rad, crossover ~10x lower) fixed Gauss-Seidel runs `components` stably at 5 ms
+  (onset -9 ms, period -0.23 % against the kp = 2 reference); with kp = 0.5 it is unstable at 5 ms. The
+  energy residual of the bonds only sees the loop's oscillation; ECCO can only keep the step below the
+  limit, which it does.
+- **What would reach 5 ms:** a cut in which the speed loop stays inside one FMU: the drive FMU holding the
+  motor, its speed controller and the rotor inertia J_td, coupled to the string across the first string
+  spring (the top string mode is ~18 Hz: 11 steps a period at 5 ms). That needs a DrillString variant driven
+  by speed at its top (kinematics in, torque out) and a drive FMU; neither exists yet.
+- **Energy correction** removes the residual where the coupling is stable (Jacobi at 0.25 ms: sum |dE|
+  0.0037 J -> 0.00013 J, same onset and period) but does not widen the stable range (Jacobi 0.5 ms still
+  unstable). With Gauss-Seidel it hurts (unstable at 1 ms): there the string takes the torque of the end of
+  the step while the motor held the speed of its start, so dE_k = -(h/2)(P_k+1 - P_k) and the sum telescopes
+  to -(h/2)(P_now - P_0): no energy drifts away, and "putting back" the sum feeds half the change of the
+  power back into the torque, a delayed derivative action on a loop that is already at its limit. The
+  correction is meant for Jacobi-type coupling (both sides hold the other's value from the start of the step),
+  where Benedikt et al. derived it. ecco + correction is stable but takes 0.5 ms steps.
+- **Input extrapolation** could not be measured: our FMUs do not declare canInterpolateInputs (pythonfmu 0.7
+  does not forward fmi2SetRealInputDerivatives). By the argument above it would not lift the 4.2 ms bound.
+- **TLM** was not built. The limit is the speed loop, which a transmission line in the string does not touch;
+  and the whole string's own wave delay is sqrt(J_rod / k_string) = sqrt(1.06e-7 kg m2 / 0.2548 N m/rad) =
+  0.65 ms, so a physically exact line (delay = communication step) exists only for steps <= 0.65 ms, below
+  what fixed Gauss-Seidel already does. The study has no split-string case: cutting between two lumped
+  elements (5.6e-9 kg m2 on a 4.84 N m/rad spring, ~3e4 rad/s) is not stable at any practical step without
+  the wave-variable interface of point 5, and that interface at >= 1 ms would add a line longer than the
+  string.
+- Wall times depend on the machine load (2 shared cores); compare within one table only.
+"""
+
+
+def _write_energy(rows, path, t_end):
+    lines = ["| method | step [s] (ecco: h_max) | tolerances | stable | onset error [s] | period error [1] | "
+             "sum abs(dE) [J] | steps | mean step [s] | wall [s] |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        tol = f"{r['atol']:g}" if "atol" in r else ("1e-4" if r["algorithm"].startswith("ecco") else "")
+        res = f"{r['abs_residual']:.3g}" if "abs_residual" in r and r["stable"] else ""
+        err = (f"{r['onset_err']:+.2e} | {r['period_err']:+.2e}") if r["stable"] else " | "
+        lines.append(f"| {r['algorithm']} | {r['step']:g} | {tol} | {'yes' if r['stable'] else '**no**'} | {err} | "
+                     f"{res} | {r['steps']} | {r['mean_step']:.3g} | {r['wall_s']:.2f} |")
+    table = "\n".join(lines) + "\n"
+    Path(path).write_text(f"Baseline scenario, components layout, 0-{t_end:g} s (`energy_study`).\n\n" + table)
+    return table
+
+
+def _plot_energy(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(1, 3, figsize=(14, 3.8), dpi=110)
+    traced = [r for r in rows if "_trace" in r and r["step"] == max(x["step"] for x in rows)]
+    if traced:
+        t, h, w = traced[0]["_trace"]
+        ax[2].plot(t, h * 1e3, lw=0.6, label="ecco step [ms]")
+        ax[2].plot(t, (w - 2.0) * 10 + 5, lw=0.6, label="10 (w_td - 2) + 5 [rad/s]")
+        ax[2].set_xlabel("time [s]")
+        ax[2].set_ylim(0, 1.15e3 * traced[0]["step"])
+        ax[2].set_title(f"{traced[0]['algorithm']}, h_max {traced[0]['step']:g} s", fontsize=8)
+        ax[2].legend(fontsize=7)
+    for r in rows:
+        c = "tab:green" if r["stable"] else "tab:red"
+        mk = "s" if r["algorithm"].startswith("ecco") else "o"
+        ax[0].semilogx(r["mean_step"], r["wall_s"], mk, color=c)
+        ax[0].annotate(r["algorithm"].split(" ")[0], (r["mean_step"], r["wall_s"]), fontsize=6)
+        if r["stable"]:
+            ax[1].loglog(r["mean_step"], max(abs(r["period_err"]), 1e-7), mk, color=c)
+            ax[1].annotate(r["algorithm"].split(" ")[0], (r["mean_step"], max(abs(r["period_err"]), 1e-7)),
+                           fontsize=6)
+    ax[0].axvline(5e-3, ls=":", color="k")
+    ax[0].set_xlabel("mean communication step [s]")
+    ax[0].set_ylabel("wall time [s] (red: unstable)")
+    ax[1].axhline(5e-3, ls=":", color="k")
+    ax[1].set_xlabel("mean communication step [s]")
+    ax[1].set_ylabel("|period error| [1]")
+    for a in ax:
+        a.grid(alpha=0.3, which="both")
+    fig.suptitle("components: coupling methods (squares: ecco); dotted: the goal's 5 ms and 0.5 %", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def coupling_study(out="docs", build_dir=None, steps=STEPS, layouts=tuple(LAYOUTS),
@@ -134,7 +392,9 @@ def _write(rows, path, t_end):
           "- `components` (the motor/shaft cut of the Modelica Standard Library) adds a step of delay in the "
           "torque path: Gauss-Seidel is stable to 2 ms, Jacobi only to 0.25 ms. Both converge to the reference "
           "as the step shrinks (first order; tests/test_fmus.py).", ""]
-    Path(path).write_text("\n".join(lines))
+    old = Path(path).read_text() if Path(path).exists() else ""
+    keep = old[old.index("\n" + ENERGY_MARK):] if "\n" + ENERGY_MARK in old else ""
+    Path(path).write_text("\n".join(lines) + keep)
 
 
 def _plot(rows, path):
