@@ -227,10 +227,16 @@ def _cmd_report(a):
 def _args_coupling(p):
     p.add_argument("--out", default="docs")
     _build_dir_arg(p)
+    p.add_argument("--energy", action="store_true",
+                   help="instead: the energy-based methods (power bonds, ecco, energy correction) on components")
 
 
 def _cmd_coupling(a):
-    from .studies.coupling import coupling_study
+    from .studies.coupling import coupling_study, energy_study
+    if a.energy:
+        energy_study(a.out, a.build_dir)
+        print(f"wrote {a.out}/coupling_energy.md and {a.out}/coupling_energy.png")
+        return 0
     coupling_study(a.out, a.build_dir)
     print(f"wrote {a.out}/coupling.md, {a.out}/coupling.png and the stability limits")
     return 0
