@@ -1,7 +1,9 @@
 """Build every FMU of the project with pythonfmu into one folder (:data:`DEFAULT_DIR`).
 
-Each FMU ships its slave script (unique module name = model name) and the ``fmu_build`` package under the
-same import name it has in the repo, plus ``requirements.txt`` (numpy, scipy) in ``resources/``.
+Each FMU ships, in ``resources/``, its own Python package ``drillsim_<model>_<hash8>`` (fmu_build's physics and
+slaves, imports rewritten to that name; the hash is over the model name and the code, see :func:`package_name`),
+a slave script ``drillsim_<model>_<hash8>_slave.py`` that imports the slave class from it, and
+``requirements.txt`` (numpy, scipy).
 
 On Linux the FMU's binary ``binaries/linux64/<name>.so`` is drillsim's status adapter
 (``fmu_build/adapter/status_adapter.c``, compiled here with the C compiler ``$CC`` or ``cc``), and pythonfmu's
@@ -11,8 +13,12 @@ debug logging off. Without a C compiler the build keeps pythonfmu's binary and w
 """
 from __future__ import annotations
 
+import ast
+import hashlib
 import os
+import re
 import shlex
+import sys
 import shutil
 import subprocess
 import tempfile
@@ -20,7 +26,7 @@ import warnings
 import zipfile
 from pathlib import Path
 
-__all__ = ["FMU_NAMES", "build", "build_all", "DEFAULT_DIR", "compile_adapter"]
+__all__ = ["FMU_NAMES", "build", "build_all", "DEFAULT_DIR", "compile_adapter", "package_name"]
 
 HERE = Path(__file__).resolve().parent
 SLAVES = HERE / "slaves"
@@ -43,11 +49,82 @@ DEFAULT_DIR = _default_dir()
 FMU_NAMES = ("DrillingRig", "DrillString", "DCMotor", "SpeedController", "BitTorqueController")
 
 
-def _package_copy(tmp: Path) -> Path:
-    """A clean copy of the fmu_build package (no caches, no build outputs) to ship in resources/."""
-    dst = tmp / "fmu_build"
-    shutil.copytree(HERE, dst, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "build", "*.fmu"))
-    return dst
+# What an FMU's own package holds: the code its slave imports (the build script and the adapter's C source stay
+# out). Imports of ``fmu_build`` in it are rewritten to the package's own name.
+PACKAGE_PARTS = ("__init__.py", "physics", "slaves")
+_IMPORT = re.compile(r"^(\s*(?:from|import)\s+)fmu_build(?=[.\s])", re.M)
+
+
+def _code_files(root: Path = HERE) -> list[tuple[str, bytes]]:
+    """(path relative to ``root``, content) of every file an FMU's package ships, in a fixed order."""
+    files = []
+    for part in PACKAGE_PARTS:
+        p = root / part
+        paths = [p] if p.is_file() else sorted(q for q in p.rglob("*.py") if "__pycache__" not in q.parts)
+        files += [(q.relative_to(root).as_posix(), q.read_bytes()) for q in paths]
+    return files
+
+
+def package_name(name: str, files=None) -> str:
+    """The import name of FMU ``name``'s Python package: ``drillsim_<name>_<hash8>``, the hash over the model
+    name and every shipped file. pythonfmu runs every FMU in the host's one interpreter, where module names are
+    global: a name of its own per model and code keeps any mix of our FMUs, and of different builds of them,
+    running each its own code (the same name only for the same code)."""
+    h = hashlib.sha256(name.encode())
+    for rel, data in files if files is not None else _code_files():
+        h.update(b"%d:%s%d:" % (len(rel), rel.encode(), len(data)) + data)
+    return f"drillsim_{name}_{h.hexdigest()[:8]}"
+
+
+def _rewrite_imports(rel: str, text: str, pkg: str) -> str:
+    """``text`` with its imports of fmu_build pointing at ``pkg``; refuses a file that still imports fmu_build
+    another way (the FMU would then run the host's fmu_build, or fail where there is none)."""
+    out = _IMPORT.sub(lambda m: m.group(1) + pkg, text)
+    for node in ast.walk(ast.parse(out, rel)):
+        mods = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+            [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+        bad = [m for m in mods if m == "fmu_build" or m.startswith("fmu_build.")]
+        if bad:
+            raise RuntimeError(f"{rel}, line {node.lineno}: an import of {bad[0]} that the build cannot rewrite "
+                               f"into the FMU's own package; write it as 'from fmu_build.<module> import ...'")
+    return out
+
+
+# The slave script pythonfmu loads. pythonfmu 0.7's findClass imports it, runs its text again in the module's
+# namespace and then releases one reference to that namespace it never took (a borrowed PyModule_GetDict);
+# a script that only imports would have its namespace freed at the second instantiation in a process
+# (AttributeError "module has no attribute", a hang or a segfault). Each run of the text below adds the one
+# reference that is released.
+SLAVE_SCRIPT = '''"""The slave script of drillsim's {name} FMU. Its code is this FMU's own package {pkg}
+(fmu_build/slaves/{name}.py at build time, imports rewritten by fmu_build/build.py)."""
+from {pkg}.slaves.{name} import {name}
+
+globals().setdefault("_pythonfmu_released_references", []).append(globals())
+'''
+
+
+def _stage(tmp: Path, name: str) -> tuple[Path, Path]:
+    """Write FMU ``name``'s package (``tmp/<pkg>``) and its slave script (``tmp/<pkg>_slave.py``, which only
+    imports the slave class from the package); return (script, package folder)."""
+    files = _code_files()
+    pkg = package_name(name, files)
+    for rel, data in files:
+        dst = tmp / pkg / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        text = data.decode("utf-8")
+        dst.write_text(_rewrite_imports(rel, text, pkg) if rel.endswith(".py") else text, encoding="utf-8")
+    script = tmp / f"{pkg}_slave.py"
+    script.write_text(SLAVE_SCRIPT.format(name=name, pkg=pkg), encoding="utf-8")
+    return script, tmp / pkg
+
+
+def _forget(pkg: str, folder: Path):
+    """Drop what pythonfmu's builder left in this process from a staged package: its modules (imported from a
+    temporary folder) and the folder on sys.path."""
+    for mod in [m for m in sys.modules if m == pkg or m.startswith((pkg + ".", pkg + "_slave"))]:
+        del sys.modules[mod]
+    while str(folder) in sys.path:
+        sys.path.remove(str(folder))
 
 
 ADAPTER_SRC = HERE / "adapter" / "status_adapter.c"
@@ -104,10 +181,12 @@ def build(name: str, dest=DEFAULT_DIR, adapter="compile") -> Path:
     dest = Path(dest)
     dest.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="drillsim_build_") as td:
-        pkg = _package_copy(Path(td))
-        script = pkg / "slaves" / f"{name}.py"
-        fmu = Path(FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg, HERE / "requirements.txt"],
-                                        **MODEL_OPTIONS))
+        script, pkg = _stage(Path(td), name)
+        try:
+            fmu = Path(FmuBuilder.build_FMU(script, dest=dest, project_files=[pkg, HERE / "requirements.txt"],
+                                            **MODEL_OPTIONS))
+        finally:
+            _forget(pkg.name, script.parent)
         if adapter == "compile":
             adapter = compile_adapter(td)
         if adapter is not None:

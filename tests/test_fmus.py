@@ -13,7 +13,7 @@ from cosim.core.fmi import FmuError, Instance, load_fmu
 from cosim.interop.fmu_docs import variable_table
 from cosim.core.results import read_csv
 from cosim.rig.scenario import load
-from fmu_build.build import FMU_NAMES
+from fmu_build.build import FMU_NAMES, package_name
 from fmu_build.physics import metrics
 from fmu_build.physics.controllers import bit_motor_voltage
 
@@ -74,7 +74,10 @@ def test_requirements_shipped(fmus):
     with zipfile.ZipFile(fmus["DrillingRig"]) as z:
         req = z.read("resources/requirements.txt").decode()
         assert "numpy" in req
-        assert "resources/fmu_build/physics/integrator.py" in z.namelist()
+        names = z.namelist()
+    pkg = package_name("DrillingRig")
+    assert f"resources/{pkg}/physics/integrator.py" in names and f"resources/{pkg}_slave.py" in names
+    assert not [n for n in names if n.startswith("resources/fmu_build")], "the FMU's code has a name of its own"
 
 
 def test_variable_table_in_docs_is_current(fmus):

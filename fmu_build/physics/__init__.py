@@ -1,5 +1,5 @@
 """Physics of the Sampaio & Weber drilling rig: numpy/scipy only, nothing about FMI.
 
-Shipped inside every FMU under this same import name (``fmu_build.physics`` in the repo, ``physics`` in
-an FMU's resources folder is not used: the package is copied with its parent so imports stay identical).
+Shipped inside every FMU as ``drillsim_<model>_<hash8>.physics`` (the FMU's own package, see
+``fmu_build.build.package_name``): the build rewrites the imports of ``fmu_build`` to that name.
 """
