@@ -3,6 +3,7 @@ import re
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,6 +100,7 @@ def test_ecos_cli_cpp_host_runs_our_ssp(fmudir, exported, tmp_path, proxy):
     import stat
     from pathlib import Path
     from cosim.interop.hostenv import host_env
+    from cosim.interop.ssp import PARAMETER_SET
     _, direct, _ = exported
     sc = load("bit_torque_15s")
     s = system_for(sc, algorithm="jacobi", build_dir=fmudir)
@@ -110,7 +112,7 @@ def test_ecos_cli_cpp_host_runs_our_ssp(fmudir, exported, tmp_path, proxy):
     env = dict(os.environ)
     env.update(host_env(extra_ld_paths=[Path(sys.prefix) / "lib"]))
     r = subprocess.run([str(bindir / "ecos"), "simulate", "--path", str(ssp), "--stopTime", "20", "--stepSize", "0.01",
-                        "--noParallel"], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+                        "--noParallel", "--parameterSet", PARAMETER_SET], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     if proxy:
         assert "External process for instance 'rig' returned with status 0" in r.stdout + r.stderr
@@ -182,3 +184,155 @@ def test_fmpy_ssp_runs_our_ssp_and_agrees(exported):
     n = r.shape[0]
     for j, k in ((1, "rig.w_bit"), (2, "rig.w_td")):
         assert np.max(np.abs(r[:, j] - direct[k][1:n + 1])) <= 1e-9 * np.max(np.abs(direct[k])), k
+
+
+# Scenarios whose bound values differ from the FMUs' start values: a tool that applies none of the SSP's
+# parameter sets runs something else (before: ecos ran bit_torque_14s with the J1 torque from 15 s).
+CHANGED_LEVELS = '''name = "changed_levels"
+title = "friction, speed set-point and gain, J1 torque level and window all off their defaults"
+stop_time = 16.0
+step = 1e-2
+output_interval = 1e-2
+[parameters]
+mu_brk = 0.55
+mu_c = 0.44
+w_ref = 2.5
+kp = 2.5
+[bit_torque]
+kind = "timed"
+windows = [[11.0, 30.0]]
+level = 0.35
+'''
+
+
+@pytest.fixture(scope="module", params=["bit_torque_14s", "changed_levels"])
+def off_defaults(request, fmudir, tmp_path_factory):
+    """(ssp, our Jacobi run's columns, folder) of a scenario binding values other than the FMUs' defaults."""
+    from fmpy import read_model_description
+    d = tmp_path_factory.mktemp(request.param)
+    src = request.param
+    if src == "changed_levels":
+        src = d / "changed_levels.toml"
+        src.write_text(CHANGED_LEVELS)
+    s = system_for(load(src), algorithm="jacobi", build_dir=fmudir)
+    s.stop_time = 16.0
+    ssp = export_ssp(s, d / f"{request.param}.ssp", name=request.param)
+    starts = {n: {v.name: v.start for v in read_model_description(str(i.fmu)).modelVariables}
+              for n, i in s.instances.items()}
+    bound = {f"{n}.{k}": v for n, i in s.instances.items() for k, v in i.parameters.items()}
+    bound.update({x.dst: x.args["value"] for x in s.signals if x.kind == "constant"})
+    off = [k for k, v in bound.items() if not _same(v, starts[k.split(".")[0]][k.split(".", 1)[1]])]
+    assert off, "the scenario must bind a value other than an FMU default"
+    direct = d / "direct.csv"
+    assert run(s, writers=[CsvWriter(direct)]).success
+    return ssp, read_csv(direct), d
+
+
+def _same(value, start):
+    """A bound value equals an FMU's start value (as FMPy reads it from the model description)."""
+    if isinstance(value, bool):
+        return str(start).lower() in ("true", "1") if value else str(start).lower() in ("false", "0")
+    if isinstance(value, str):
+        return value == start
+    return float(value) == float(start)
+
+
+def _agree(got, ours, k, shift=0, tol=1e-9):
+    n = got[k].size
+    scale = max(np.max(np.abs(ours[k])), 1e-12)
+    return np.max(np.abs(got[k] - ours[k][shift:n + shift])) / scale <= tol
+
+
+@pytest.mark.slow
+def test_off_default_values_applied_by_libcosim(off_defaults):
+    ssp, ours, d = off_defaults
+    got = _tool_run("libcosim_run", ssp, 16, SIGNALS, d / "libcosim.csv")
+    assert got["time"].size == 1600
+    for k in SIGNALS:
+        assert _agree(got, ours, k, shift=1), k
+
+
+@pytest.mark.slow
+def test_off_default_values_applied_by_ecos_in_process(off_defaults):
+    ssp, ours, d = off_defaults
+    got = _tool_run("ecos_run", ssp, 16, [k.replace(".", "::") for k in SIGNALS], d / "ecos.csv")
+    assert got["time"].size == 1601
+    for k in SIGNALS:
+        assert _agree(got, ours, k), k
+
+
+@pytest.mark.slow
+def test_off_default_values_applied_by_the_ecos_command_line_tool(off_defaults):
+    """The ecos command-line tool asked for our parameter set by name (--parameterSet); its CSV has 6
+    decimals."""
+    import csv
+    import os
+    from cosim.interop.hostenv import host_env
+    from cosim.interop.ssp import PARAMETER_SET
+    ssp, ours, d = off_defaults
+    env = dict(os.environ)
+    env.update(host_env(extra_ld_paths=[Path(sys.prefix) / "lib"]))
+    r = subprocess.run([str(_ecos_binary()), "simulate", "--path", str(ssp), "--stopTime", "16", "--stepSize", "0.01",
+                        "--noParallel", "--parameterSet", PARAMETER_SET], cwd=d, env=env, capture_output=True,
+                       text=True, timeout=600)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    rows = list(csv.reader(open(d / f"{ssp.stem}.csv")))
+    head = [h.strip().split("[")[0].replace("::", ".") for h in rows[0]]
+    for k in SIGNALS:
+        got = np.array([float(x[head.index(k)]) for x in rows[1:]])
+        assert got.size == 1601 and np.max(np.abs(got - ours[k][:got.size])) <= 5e-7 + 1e-12, k   # 6 decimals
+
+
+@pytest.mark.slow
+def test_off_default_values_applied_by_fmpy_ssp(off_defaults):
+    """fmpy.ssp.simulate_ssp given the SSP's bound values (cosim.interop.ssp.fmpy_parameter_set: FMPy applies
+    no binding of the file itself); its row i is our row i + 1."""
+    ssp, ours, d = off_defaults
+    code = ("import os, sys, numpy as np\n"
+            "from fmpy.ssp.simulation import simulate_ssp\n"
+            "from cosim.interop.ssp import fmpy_parameter_set\n"
+            f"r = simulate_ssp({str(ssp)!r}, stop_time=16.0, step_size=0.01, "
+            f"parameter_set=fmpy_parameter_set({str(ssp)!r}))\n"
+            f"np.save({str(d / 'fmpy_ssp.npy')!r}, np.c_[[r[k] for k in {list(SIGNALS)!r}]].T)\n"
+            "sys.stdout.flush(); os._exit(0)")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-1500:]
+    r = np.load(d / "fmpy_ssp.npy")
+    assert r.shape[0] >= 1600              # FMPy adds up the time: one row past the stop time at most
+    r = r[:1600]
+    for j, k in enumerate(SIGNALS):
+        assert _agree({k: r[:, j]}, ours, k, shift=1), k
+
+
+def test_fmpy_parameter_set_refuses_a_string_it_cannot_set(exported, tmp_path):
+    ssp, _, _ = exported
+    from cosim.interop.ssp import fmpy_parameter_set, PARAMETER_SET
+    ps = fmpy_parameter_set(ssp)
+    names = {p.name: p for p in ps.parameters}
+    assert ps.name == PARAMETER_SET and names["bit.t_on"].value == "15.0" and names["rig.speed_loop"].value is True
+    assert "rig.friction" not in names                          # equal to the FMU's start: left out
+    d = tmp_path / "u"
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(d)
+    ssv = d / "resources" / "rig.ssv"
+    ssv.write_text(ssv.read_text().replace('value="dc"', 'value="ideal"'))
+    with pytest.raises(SystemConfigError, match="fmpy.ssp cannot set a String variable; bound: rig.bm_model = 'ideal'"):
+        fmpy_parameter_set(d)
+
+
+def test_every_exported_parameter_set_has_the_shared_name(exported):
+    from cosim.interop.ssp import PARAMETER_SET
+    ssp, _, _ = exported
+    with zipfile.ZipFile(ssp) as z:
+        sets = [re.search(r'ParameterSet [^>]*name="([^"]+)"', z.read(n).decode()).group(1)
+                for n in z.namelist() if n.endswith(".ssv")]
+    assert len(sets) == 2 and set(sets) == {PARAMETER_SET}
+
+
+def _ecos_binary():
+    import importlib.util
+    import stat
+    bindir = Path(importlib.util.find_spec("ecospy").origin).parent / "binaries"
+    for b in ("ecos", "proxyfmu"):
+        (bindir / b).chmod((bindir / b).stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+    return bindir / "ecos"

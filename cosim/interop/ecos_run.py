@@ -2,7 +2,8 @@
 
     python -m cosim.interop.ecos_run <file.ssp> <step> <stop> <out.csv> <instance::var> ...
 
-Separate process on purpose: ecos' library needs libtbb loaded first (from the ``tbb`` package), which is done
+The exported parameter sets are applied: ecos is asked for :data:`cosim.interop.ssp.PARAMETER_SET` by name
+at initialization, the only way it applies an .ssv. Separate process on purpose: ecos' library needs libtbb loaded first (from the ``tbb`` package), which is done
 here before ecospy is imported.
 """
 from __future__ import annotations
@@ -21,8 +22,10 @@ def main(argv):
         except OSError:
             pass
     from ecospy import EcosSimulation
+    from .ssp import PARAMETER_SET
     sim = EcosSimulation(ssp_path=ssp, step_size=float(step))
-    sim.init()
+    if not sim.init(parameter_set=PARAMETER_SET):   # ecos applies no .ssv of a set it is not asked for
+        raise SystemExit(f"ecos: initialization of {ssp} failed")
     h = float(step)
     n = int(round(float(stop) / h))
     from cosim.core.results import CsvWriter

@@ -2,7 +2,9 @@
 
 Export (``drillsim export-ssp <scenario> <out.ssp>``): a System Structure Description with one component per
 instance (connectors with units), the connections (with LinearTransformation), one ``.ssv`` parameter set bound
-to each component (its parameters and the constant input values), the default experiment, the OSP step-size
+to each component (its parameters and the constant input values; every set is named :data:`PARAMETER_SET`,
+the name to ask ecos for: ``init(parameter_set="drillsim")``, ``ecos simulate --parameterSet drillsim``), the
+default experiment, the OSP step-size
 annotation for per-instance steps, and the FMUs in ``resources/``.
 
 Import (``drillsim run <file.ssp | folder>``): components, connections with linear transformations, ``.ssv``
@@ -21,7 +23,12 @@ from fmpy import read_model_description
 
 from ..core.system import Component, Connection, Signal, System, SystemConfigError
 
-__all__ = ["export_ssp", "import_ssp", "run_ssp", "schema_problems", "SUPPORTED"]
+__all__ = ["export_ssp", "import_ssp", "run_ssp", "schema_problems", "fmpy_parameter_set", "SUPPORTED",
+           "PARAMETER_SET"]
+
+# The name of every parameter set our export writes. ecos applies an .ssv only when its set is asked for by name
+# at initialization (libcosim applies every binding); one name for all components lets a tool apply them all.
+PARAMETER_SET = "drillsim"
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -86,7 +93,7 @@ def export_ssp(system: System, out, name="system", proxyfmu=False):
         values = dict(inst.parameters)
         values.update({k.split(".", 1)[1]: v for k, v in consts.items() if k.split(".", 1)[0] == n})
         if values:
-            ps = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": n})
+            ps = ET.Element(_q("ssv", "ParameterSet"), {"version": "1.0", "name": PARAMETER_SET})
             params = ET.SubElement(ps, _q("ssv", "Parameters"))
             for k, val in values.items():
                 p = ET.SubElement(params, _q("ssv", "Parameter"), {"name": k})
@@ -316,6 +323,34 @@ def _input_signals(instances):
         for k in [k for k in inst.parameters if causality.get(k) == "input"]:
             sigs.append(Signal(f"{n}.{k}", "constant", {"value": inst.parameters.pop(k)}))
     return sigs
+
+
+def fmpy_parameter_set(path):
+    """The values an SSP binds, as the ``parameter_set`` of ``fmpy.ssp.simulate_ssp`` (FMPy 0.3), which applies
+    no ``ParameterBinding`` of the file itself: names ``<instance>.<variable>``, Booleans as Python bools (FMPy
+    sets a Boolean to ``value != 0.0``). FMPy cannot set a String; a bound String equal to the FMU's start value
+    is left out, any other is refused by name."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+    system = import_ssp(path)
+    values = {f"{n}.{k}": v for n, inst in system.instances.items() for k, v in inst.parameters.items()}
+    values.update({s.dst: s.args["value"] for s in system.signals if s.kind == "constant"})
+    out, refused = ParameterSet(name=PARAMETER_SET), []
+    for name, v in values.items():
+        if isinstance(v, str):
+            n, k = name.split(".", 1)
+            start = next(x.start for x in read_model_description(str(system.instances[n].fmu)).modelVariables
+                         if x.name == k)
+            if v != start:
+                refused.append(f"{name} = {v!r} (the FMU's start value is {start!r})")
+            continue
+        p = Parameter(name=name)
+        p.type = "Boolean" if isinstance(v, bool) else "Integer" if isinstance(v, int) else "Real"
+        p.value = v if isinstance(v, bool) else repr(v)
+        out.parameters.append(p)
+    if refused:
+        raise SystemConfigError([f"fmpy.ssp cannot set a String variable; bound: {r}" for r in refused],
+                                source=str(path))
+    return out
 
 
 def run_ssp(path, out="out", step=None, algorithm=None, plots=True, progress=True, keep=False):
