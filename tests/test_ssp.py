@@ -336,3 +336,77 @@ def _ecos_binary():
     for b in ("ecos", "proxyfmu"):
         (bindir / b).chmod((bindir / b).stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
     return bindir / "ecos"
+
+
+def _as_an_editor_writes_it(ssp, d):
+    """The exported SSP unpacked into ``d`` with what SSP editors add: drawing data and annotations in every
+    place SSP 1.0 allows them."""
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(d)
+    f = d / "SystemStructure.ssd"
+    t = f.read_text()
+    note = '<ssd:Annotations><ssc:Annotation type="org.example.editor"><e:x xmlns:e="urn:e"/></ssc:Annotation>' \
+           '</ssd:Annotations>'
+    t = t.replace('</ssd:Connectors>\n        <ssd:ParameterBindings>',
+                  '</ssd:Connectors>\n<ssd:ElementGeometry x1="0" y1="0" x2="10" y2="10" />\n        '
+                  '<ssd:ParameterBindings>', 1)
+    t = t.replace('<ssc:Real unit="rad/s" />\n          </ssd:Connector>',
+                  '<ssc:Real unit="rad/s" /><ssd:ConnectorGeometry x="0" y="0.5" />\n          </ssd:Connector>', 1)
+    t = t.replace('<osp:StepSizeHint value="0.01" />\n          </ssc:Annotation>',
+                  '<osp:StepSizeHint value="0.01" />\n          </ssc:Annotation><ssc:Annotation type="org.example.'
+                  'editor"><e:x xmlns:e="urn:e"/></ssc:Annotation>', 1)
+    t = re.sub(r"(<ssd:Connection [^>]*?)( />|/>)", r'\1><ssd:ConnectionGeometry pointsX="1 2" pointsY="3 4" />'
+               + note + "</ssd:Connection>", t, count=1)
+    t = t.replace("</ssd:Connections>", '</ssd:Connections><ssd:SystemGeometry x1="0" y1="0" x2="100" y2="50" />'
+                  '<ssd:GraphicalElements><ssd:Note x1="0" y1="0" x2="5" y2="5" text="drill" /></ssd:GraphicalElements>'
+                  + note, 1)
+    t = t.replace("</ssd:SystemStructureDescription>", note + "</ssd:SystemStructureDescription>")
+    f.write_text(t)
+    return d
+
+
+def test_import_accepts_and_lists_what_editors_write(exported, tmp_path):
+    """Drawing data and annotations are checked against the schema, then ignored and listed; the system runs
+    as without them, bit for bit."""
+    from cosim.interop.ssp import read_ssp, run_ssp, schema_problems
+    ssp, direct, _ = exported
+    d = _as_an_editor_writes_it(ssp, tmp_path / "edited")
+    assert schema_problems(d / "SystemStructure.ssd") == []
+    s, ignored = read_ssp(d, stop_time=2.0)
+    text = "\n".join(ignored)
+    for part in ("ElementGeometry (component rig)", "ConnectorGeometry (connector rig.", "ConnectionGeometry (connection",
+                 "SystemGeometry (system bit_torque_15s)", "GraphicalElements (system", "annotation 'org.example.editor' "
+                 "(component rig)", "annotation 'org.example.editor' (the file)", "annotation 'org.example.editor' "
+                 "(connection"):
+        assert part in text, (part, ignored)
+    assert s.instances["rig"].step_multiple == 1 and s.instances["rig"].parameters["n"] == 20
+    r, summary = run_ssp(d, out=tmp_path / "out", plots=False, progress=False)
+    assert r.success and summary["ignored"] == ignored
+    got = read_csv(tmp_path / "out" / "edited.csv")
+    n = got["time"].size
+    assert n > 100
+    np.testing.assert_array_equal(got["rig.w_bit"], direct["rig.w_bit"][:n])
+
+
+def test_drawing_data_is_schema_checked_first(exported, tmp_path):
+    from cosim.interop.ssp import import_ssp
+    ssp, _, _ = exported
+    d = _as_an_editor_writes_it(ssp, tmp_path / "edited")
+    f = d / "SystemStructure.ssd"
+    f.write_text(f.read_text().replace('<ssd:SystemGeometry x1="0"', '<ssd:SystemGeometry x1="left"'))
+    with pytest.raises(SystemConfigError, match=r"SystemGeometry.*x1.*'left'.*SSP 1.0 schema"):
+        import_ssp(d)
+
+
+def test_a_mapping_transformation_is_refused_as_one(exported, tmp_path):
+    from cosim.interop.ssp import import_ssp
+    ssp, _, _ = exported
+    d = tmp_path / "u"
+    with zipfile.ZipFile(ssp) as z:
+        z.extractall(d)
+    f = d / "SystemStructure.ssd"
+    f.write_text(re.sub(r"(<ssd:Connection [^>]*?)( />|/>)", r'\1><ssc:BooleanMappingTransformation><ssc:MapEntry '
+                        r'source="true" target="false"/></ssc:BooleanMappingTransformation></ssd:Connection>',
+                        f.read_text(), count=1))
+    with pytest.raises(SystemConfigError, match="unsupported transformation BooleanMappingTransformation"):
+        import_ssp(d)

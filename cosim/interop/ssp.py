@@ -8,9 +8,12 @@ default experiment, the OSP step-size
 annotation for per-instance steps, and the FMUs in ``resources/``.
 
 Import (``drillsim run <file.ssp | folder>``): components, connections with linear transformations, ``.ssv``
-parameter bindings (files or inline) and step-size hints are honoured; anything else in the file (nested systems,
-signal dictionaries, parameter mappings, other transformations, ...) is reported by name and the import fails
-rather than run something else than what the file says.
+parameter bindings (files or inline) and step-size hints are honoured; what SSP editors write that does not
+change a run (annotations other than the step-size hint, and the drawing data: ElementGeometry,
+ConnectionGeometry, ConnectorGeometry, SystemGeometry, GraphicalElements) is accepted, ignored and listed (the
+run summary's ``ignored``); anything else in the file (nested systems, signal dictionaries, parameter mappings,
+other transformations, ...) is reported by name and the import fails rather than run something else than what
+the file says.
 """
 from __future__ import annotations
 
@@ -23,7 +26,7 @@ from fmpy import read_model_description
 
 from ..core.system import Component, Connection, Signal, System, SystemConfigError
 
-__all__ = ["export_ssp", "import_ssp", "run_ssp", "schema_problems", "fmpy_parameter_set", "SUPPORTED",
+__all__ = ["export_ssp", "import_ssp", "read_ssp", "run_ssp", "schema_problems", "fmpy_parameter_set", "SUPPORTED",
            "PARAMETER_SET"]
 
 # The name of every parameter set our export writes. ecos applies an .ssv only when its set is asked for by name
@@ -40,7 +43,13 @@ for k, v in NS.items():
 
 SUPPORTED = ["ssd:System", "ssd:Elements/ssd:Component (FMU)", "ssd:Connectors", "ssd:Connections",
              "ssc:LinearTransformation", "ssd:ParameterBindings (.ssv file or inline ssv:ParameterValues)",
-             "ssd:DefaultExperiment", "osp:StepSizeHint", "ssd:Units", "ssc:Annotation"]
+             "ssd:DefaultExperiment", "osp:StepSizeHint", "ssd:Units",
+             "ssd:Annotations, ssd:ElementGeometry, ssd:ConnectionGeometry, ssd:ConnectorGeometry, "
+             "ssd:SystemGeometry, ssd:GraphicalElements (accepted and ignored)"]
+# What editors write that does not change a run: accepted, ignored, listed in the run summary
+DRAWING = ("ElementGeometry", "ConnectionGeometry", "ConnectorGeometry", "SystemGeometry", "GraphicalElements")
+_TRANSFORMATIONS = ("BooleanMappingTransformation", "IntegerMappingTransformation",
+                    "EnumerationMappingTransformation")
 
 
 def _q(ns, tag):
@@ -181,7 +190,13 @@ def schema_problems(xml_path, xsd="SystemStructureDescription.xsd"):
 
 def import_ssp(path, step=None, stop_time=None, output_interval=None):
     """An SSP archive or unpacked folder -> System. The files are checked against the SSP 1.0 schema first;
-    then content we do not run is reported by name (every problem at once) rather than run as something else."""
+    then content we do not run is reported by name (every problem at once) rather than run as something else.
+    Annotations and drawing data are ignored (:func:`read_ssp` also says which)."""
+    return read_ssp(path, step, stop_time, output_interval)[0]
+
+
+def read_ssp(path, step=None, stop_time=None, output_interval=None):
+    """(System, ignored): :func:`import_ssp`'s system and what of the file it ignored, one line each."""
     path = Path(path)
     base = _unpacked(path)
     ssd = base / "SystemStructure.ssd"
@@ -191,15 +206,22 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
     if problems:
         raise SystemConfigError(problems, source=str(path))
     root = ET.parse(ssd).getroot()
+    ignored = []
+    for ch in root:
+        _ignorable(ch, "the file", ignored)
+        for x in ch if ch.tag == _q("ssd", "DefaultExperiment") else []:
+            _ignorable(x, "DefaultExperiment", ignored)
     sysel = root.find(_q("ssd", "System"))
-    known = {_q("ssd", t) for t in ("Elements", "Connections", "Annotations", "Connectors")}
-    problems = [f"unsupported element in the system: {ch.tag.split('}')[-1]}" for ch in sysel if ch.tag not in known]
+    known = {_q("ssd", t) for t in ("Elements", "Connections", "Connectors")}
+    problems = [f"unsupported element in the system: {_local(ch)}" for ch in sysel
+                if ch.tag not in known and not _ignorable(ch, f"system {sysel.get('name')}", ignored)]
     instances, hints = {}, {}
     for comp in sysel.find(_q("ssd", "Elements")) or []:
-        c = _component(comp, base, hints, problems)
+        c = _component(comp, base, hints, problems, ignored)
         if c is not None:
             instances[c.name] = c
-    connections = [c for el in sysel.find(_q("ssd", "Connections")) or [] if (c := _connection(el, problems))]
+    connections = [c for el in sysel.find(_q("ssd", "Connections")) or []
+                   if (c := _connection(el, problems, ignored))]
     t0, t1, h = _experiment(root, hints, step, stop_time, problems)
     if problems:
         raise SystemConfigError(problems, source=str(path))
@@ -207,7 +229,25 @@ def import_ssp(path, step=None, stop_time=None, output_interval=None):
         if n in instances:
             instances[n].step_multiple = max(1, round(hv / h))
     return System(instances, connections, _input_signals(instances), [], None, "jacobi", h, t1,
-                  output_interval or h, start_time=t0)
+                  output_interval or h, start_time=t0), ignored
+
+
+def _local(el):
+    return el.tag.split("}")[-1]
+
+
+def _ignorable(el, where, ignored):
+    """True for what does not change a run (drawing data, annotations but the step-size hint), noted in
+    ``ignored`` (with ``where`` it was)."""
+    tag = _local(el)
+    if el.tag.startswith(f"{{{SSD}}}") and tag in DRAWING:
+        ignored.append(f"{tag} ({where})")
+        return True
+    if el.tag == _q("ssd", "Annotations"):
+        ignored.extend(f"annotation {a.get('type')!r} ({where})" for a in el
+                       if a.find(_q("osp", "StepSizeHint")) is None)
+        return True
+    return False
 
 
 def _unpacked(path):
@@ -219,10 +259,10 @@ def _unpacked(path):
     return base
 
 
-def _component(comp, base, hints, problems):
+def _component(comp, base, hints, problems, ignored):
     """One ssd:Component -> Component (its FMU, parameter bindings, step-size hint), or None with problems."""
     if comp.tag != _q("ssd", "Component"):
-        problems.append(f"unsupported element {comp.tag.split('}')[-1]} {comp.get('name')!r} (only FMU components; "
+        problems.append(f"unsupported element {_local(comp)} {comp.get('name')!r} (only FMU components; "
                         "nested systems are not supported)")
         return None
     n = comp.get("name")
@@ -232,15 +272,19 @@ def _component(comp, base, hints, problems):
         source = parse_qs(urlparse(source).query).get("file", [""])[0]
     params = {}
     for ch in comp:
-        tag = ch.tag.split("}")[-1]
+        tag = _local(ch)
         if tag == "ParameterBindings":
             _bindings(n, ch, base, params, problems)
-        elif tag == "Annotations":
-            for a in ch:
+        elif tag == "Connectors":
+            for con in ch:
+                for x in con:
+                    _ignorable(x, f"connector {n}.{con.get('name')}", ignored)
+        elif _ignorable(ch, f"component {n}", ignored):
+            for a in ch if tag == "Annotations" else []:
                 hint = a.find(_q("osp", "StepSizeHint"))
                 if hint is not None:
                     hints[n] = float(hint.get("value"))
-        elif tag != "Connectors":
+        else:
             problems.append(f"component {n}: unsupported element {tag}")
     if not (base / source).exists():
         problems.append(f"component {n}: FMU not found at {comp.get('source')}")
@@ -286,15 +330,19 @@ def _bindings(n, el, base, params, problems):
             params[k], where_of[k] = v, where
 
 
-def _connection(c, problems):
+def _connection(c, problems, ignored):
     f, o = 1.0, 0.0
+    name = f"{c.get('startElement')}.{c.get('startConnector')} -> {c.get('endElement')}.{c.get('endConnector')}"
     for tr in c:
-        tag = tr.tag.split("}")[-1]
+        tag = _local(tr)
         if tag == "LinearTransformation":
             f, o = float(tr.get("factor", 1.0)), float(tr.get("offset", 0.0))
+        elif _ignorable(tr, f"connection {name}", ignored):
+            continue
+        elif tag in _TRANSFORMATIONS:
+            problems.append(f"connection {name}: unsupported transformation {tag}")
         else:
-            problems.append(f"connection {c.get('startElement')}.{c.get('startConnector')} -> "
-                            f"{c.get('endElement')}.{c.get('endConnector')}: unsupported transformation {tag}")
+            problems.append(f"connection {name}: unsupported element {tag}")
     if c.get("startElement") is None or c.get("endElement") is None:
         problems.append("connections to the system's own connectors are not supported")
         return None
@@ -359,12 +407,12 @@ def run_ssp(path, out="out", step=None, algorithm=None, plots=True, progress=Tru
     from ..core.results import write_summary
     from ..rig.runner import run_summary, run_to_files
     path = Path(path)
-    system = import_ssp(path, step=step)
+    system, ignored = read_ssp(path, step=step)
     if algorithm:
         system.algorithm = algorithm
     stem = Path(out) / path.stem
     r, sinks = run_to_files(system, stem, progress, keep=keep)
-    summary = run_summary(r, system, {"ssp": str(path)})
+    summary = run_summary(r, system, {"ssp": str(path), "ignored": ignored})
     r.outputs["summary"] = write_summary(Path(f"{stem}_summary.json"), summary)
     if plots and r.steps:
         from ..rig.plotting import plot_pair
