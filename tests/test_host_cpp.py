@@ -78,6 +78,11 @@ def test_plain_c_host_without_and_with_libpython(fmus, tmp_path):
     r = subprocess.run(args, env=bare, capture_output=True, text=True, timeout=120)
     assert r.returncode == 1, r.stdout + r.stderr
     assert "libpython is not loaded" in r.stdout and "drillsim host-env" in r.stdout, r.stdout
+    assert "LOG chost [3] logStatusError: drillsim adapter: cannot load pythonfmu's library" in r.stdout   # fmi2Error
+    r = subprocess.run(args + ["nologger"], env=bare, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 1 and "LOG" not in r.stdout, r.stdout + r.stderr      # no logger: the reason on stderr
+    assert "[ERROR] chost: drillsim adapter: cannot load pythonfmu's library" in r.stderr, r.stderr
+    assert "libpython is not loaded" in r.stderr, r.stderr
     env = dict(bare)
     env.update(host_env())
     r = subprocess.run(args, env=env, capture_output=True, text=True, timeout=120)

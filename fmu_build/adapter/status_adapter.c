@@ -16,7 +16,13 @@
  *   2. pythonfmu always gets debug logging on; this adapter filters instead: messages of status fmi2Warning or
  *      worse always reach the host, the others only while the host has debug logging on (and, when it named
  *      categories in fmi2SetDebugLogging, only those categories);
- *   3. a '%' in a message is doubled before it reaches the host, which may treat the message as a format.
+ *   3. a '%' in a message is doubled before it reaches the host, which may treat the message as a format;
+ *   4. fmi2Instantiate first checks that pythonfmu's library, resources/slavemodule.txt and the slave script it
+ *      names exist (pythonfmu 0.7 crashes the host without them) and returns NULL with a message naming the
+ *      missing file; a slave that fails to load (a syntax error, an exception at import) is an fmi2Error of
+ *      this instantiation, not fmi2Fatal, and ends with a line naming the script.
+ * The adapter's own messages and every forwarded message of status fmi2Error or worse go to stderr when the
+ * host gives no logger.
  * Every other status, value and state passes through untouched.  pythonfmu's library is never unloaded
  * (pythonfmu 0.7 cannot be unloaded and loaded again in one process safely): this library pins itself and
  * the one it loads.  At exit, pythonfmu 0.7 releases its shared interpreter state twice (a static destructor,
@@ -24,11 +30,13 @@
  * list"); an exit handler of ours, which runs before that static destructor, releases it once through
  * pythonfmu's own finalizePythonInterpreter, and both later releases find nothing left to release.
  */
+#include <ctype.h>
 #include <dlfcn.h>
 #include <pthread.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "fmi2Functions.h"
 
@@ -59,6 +67,7 @@ typedef struct {
     size_t n_categories;         /* host's category filter (0: all) */
     char **categories;
     int flagged;                 /* the slave logged a logStatusError during the current call */
+    int instantiating;           /* inside pythonfmu's fmi2Instantiate: its fmi2Fatal is this instance's error */
 } Adapter;
 
 static const char *FATAL_PY = "Fatal py exception encountered";
@@ -84,6 +93,11 @@ static const char *load_inner(void) {
     if (stem + 32 > sizeof path) return "drillsim adapter: library path too long";
     memcpy(path, info.dli_fname, stem);
     strcpy(path + stem, "_pythonfmu.so");
+    if (access(path, F_OK) != 0) {
+        snprintf(why, sizeof why, "drillsim adapter: pythonfmu's library %s is missing (the FMU is incomplete: "
+                 "its binaries/linux64 folder must hold it beside %s)", path, info.dli_fname);
+        return why;
+    }
     inner.lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
     if (!inner.lib) {
         const char *err = dlerror();
@@ -127,8 +141,12 @@ static void emit(const fmi2CallbackFunctions *cb, fmi2String name, fmi2Status st
     const char *p;
     char *escaped, *q;
     size_t n = 0;
-    if (!cb || !cb->logger) return;
     if (!message) message = "";
+    if (!cb || !cb->logger) {                     /* no logger: an error must still be seen */
+        if (status >= fmi2Error && status != fmi2Pending)
+            fprintf(stderr, "[%s] %s: %s\n", status == fmi2Fatal ? "FATAL" : "ERROR", name ? name : "", message);
+        return;
+    }
     for (p = message; *p; p++) n += (*p == '%');
     if (n == 0) {
         cb->logger(cb->componentEnvironment, name, status, category, message);
@@ -154,7 +172,7 @@ static void adapter_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2St
     if (a->flagged && status == fmi2Fatal && message && strncmp(message, FATAL_PY, strlen(FATAL_PY)) == 0)
         return;                                   /* replaced by the slave's own message and fmi2Error */
     if (!wanted(a, status, category)) return;
-    if (a->flagged && status == fmi2Fatal) status = fmi2Error;
+    if ((a->flagged || a->instantiating) && status == fmi2Fatal) status = fmi2Error;
     emit(&a->host, name, status, category, message);
 }
 
@@ -166,6 +184,63 @@ static fmi2Status finish(Adapter *a, fmi2Status s) {
 
 #define A ((Adapter *)c)
 
+/* The local path of a file URI (file:///p, file://localhost/p, file:/p; a plain path as it is), percent-decoded,
+ * without a trailing '/'; 0 when it does not fit. */
+static int resource_path(const char *uri, char *out, size_t n) {
+    const char *p = uri;
+    size_t k = 0;
+    if (strncmp(uri, "file://localhost/", 17) == 0) p = uri + 16;
+    else if (strncmp(uri, "file:///", 8) == 0) p = uri + 7;
+    else if (strncmp(uri, "file:/", 6) == 0) p = uri + 5;
+    for (; *p && k + 1 < n; p++) {
+        if (p[0] == '%' && isxdigit((unsigned char)p[1]) && isxdigit((unsigned char)p[2])) {
+            char hex[3] = {p[1], p[2], 0};
+            out[k++] = (char)strtol(hex, NULL, 16);
+            p += 2;
+        } else {
+            out[k++] = *p;
+        }
+    }
+    if (*p) return 0;
+    out[k] = '\0';
+    while (k > 1 && out[k - 1] == '/') out[--k] = '\0';
+    return 1;
+}
+
+/* What pythonfmu 0.7 needs in resources/ and crashes the host without: slavemodule.txt and the slave script it
+ * names. NULL when both are there (``script`` then holds the script's path), else why not (in ``why``). */
+static const char *check_resources(fmi2String resources, char *script, size_t n, char *why, size_t nwhy) {
+    char dir[4096], file[4096 + 32], module[512];
+    FILE *f;
+    size_t len;
+    if (!resources || !*resources) return "drillsim adapter: the host gave no fmuResourceLocation (the slave "
+                                          "script is in the FMU's resources folder)";
+    if (!resource_path(resources, dir, sizeof dir)) return "drillsim adapter: fmuResourceLocation too long";
+    snprintf(file, sizeof file, "%s/slavemodule.txt", dir);
+    f = fopen(file, "r");
+    if (!f) {
+        snprintf(why, nwhy, "drillsim adapter: %s is missing (it names the slave script; the FMU is incomplete)",
+                 file);
+        return why;
+    }
+    module[0] = '\0';
+    if (!fgets(module, sizeof module, f)) module[0] = '\0';
+    fclose(f);
+    len = strcspn(module, "\r\n");
+    module[len] = '\0';
+    if (len == 0) {
+        snprintf(why, nwhy, "drillsim adapter: %s names no slave script", file);
+        return why;
+    }
+    snprintf(script, n, "%s/%s.py", dir, module);
+    if (access(script, R_OK) != 0) {
+        snprintf(why, nwhy, "drillsim adapter: the slave script %s is missing (named in %s; the FMU is "
+                 "incomplete)", script, file);
+        return why;
+    }
+    return NULL;
+}
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -173,8 +248,11 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
                               const fmi2CallbackFunctions *functions, fmi2Boolean visible, fmi2Boolean loggingOn) {
     Adapter *a;
     const char *why;
+    char why_buf[8192 + 64];
+    char script[4096 + 600];
     pthread_once(&load_once, load_inner_once);
     why = load_error;
+    if (!why) why = check_resources(resources, script, sizeof script, why_buf, sizeof why_buf);
     if (why) {
         emit(functions, name, fmi2Error, "logStatusError", why);
         return NULL;
@@ -186,8 +264,14 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     a->own.logger = adapter_logger;
     a->own.componentEnvironment = a;
     a->debug = loggingOn == fmi2True;
+    a->instantiating = 1;
     a->inner = inner.fmi2Instantiate(name, type, guid, resources, &a->own, visible, fmi2True);
+    a->instantiating = 0;
     if (!a->inner) {
+        char msg[sizeof script + 160];
+        snprintf(msg, sizeof msg, "drillsim adapter: pythonfmu could not load the slave %s (the message before "
+                 "says why)", script);
+        emit(functions, name, fmi2Error, "logStatusError", msg);
         free(a);
         return NULL;
     }

@@ -1,10 +1,12 @@
 /* A minimal C host for the FMU binaries: load the library, instantiate, initialize and take 10 steps of 1 ms,
  * printing what the logger gets and each status. Exit 0 when every call returned fmi2OK, 1 when instantiation
- * failed, 2 when loading failed, 3 when a later call failed. Usage: host <binary.so> <guid> <resource URI>.
+ * failed, 2 when loading failed, 3 when a later call failed. Usage: host <binary.so> <guid> <resource URI>
+ * [nologger] (nologger: the callbacks carry no logger).
  * Built by tests/test_host_cpp.py with the FMI 2.0 headers that FMPy ships (fmpy/c-code). */
 #include <dlfcn.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <string.h>
 
 #include "fmi2Functions.h"
 
@@ -25,7 +27,8 @@ int main(int argc, char **argv) {
     fmi2Component c;
     fmi2CallbackFunctions cb = {logger, 0, 0, 0, 0};
     int k;
-    if (argc != 4) return 4;
+    if (argc != 4 && !(argc == 5 && strcmp(argv[4], "nologger") == 0)) return 4;
+    if (argc == 5) cb.logger = NULL;
     h = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL);
     if (!h) {
         printf("dlopen failed: %s\n", dlerror());
