@@ -183,3 +183,85 @@ def test_other_rig_with_per_element_arrays(paper):
     assert onset_time(r["time"], r["w_bit"], p.w_ref) == pytest.approx(t_wind, abs=0.3)
     with pytest.raises(ParameterError, match="k_elements must have 4 entries"):
         paper.with_(n=5, k_elements=(1.0, 1.0))
+
+
+def _augmented(rig, mode, h):
+    """The matrix the stepper exponentiates for an internal step h (integrator.LinearRig.discretize)."""
+    from fmu_build.physics.integrator import N_INPUTS
+    A, B = rig.modes[mode]
+    nx = rig.nx
+    m = np.zeros((nx + N_INPUTS + 3, nx + N_INPUTS + 3))
+    m[:nx, :nx], m[:nx, nx:nx + N_INPUTS] = A, B
+    m[:nx, nx + N_INPUTS], m[:nx, nx + N_INPUTS + 1] = rig.bf, rig.bf / h
+    m[nx + N_INPUTS + 1, nx + N_INPUTS + 2] = 1.0
+    return m * h
+
+
+def test_numpy_expm_matches_scipy_to_1e_13_on_well_conditioned_matrices():
+    from scipy.linalg import expm as scipy_expm
+    from fmu_build.physics.expm import expm
+    rng = np.random.default_rng(12)
+    for n, scale in ((1, 1.0), (2, 0.1), (5, 1.0), (12, 3.0), (30, 0.5), (30, 20.0)):
+        a = rng.standard_normal((n, n)) * scale / math.sqrt(n)
+        ref = scipy_expm(a)
+        assert np.max(np.abs(expm(a) - ref)) <= 1e-13 * np.max(np.abs(ref)), (n, scale)
+    rot = np.array([[0.0, -1.0], [1.0, 0.0]]) * 2.5            # a rotation: exp is exactly cos/sin
+    np.testing.assert_allclose(expm(rot), [[math.cos(2.5), -math.sin(2.5)], [math.sin(2.5), math.cos(2.5)]],
+                               rtol=0, atol=1e-15)
+    assert np.max(np.abs(expm(np.zeros((3, 3))) - np.eye(3))) <= 2.3e-16        # one rounding at most
+    with pytest.raises(ValueError, match="square"):
+        expm(np.ones((2, 3)))
+    with pytest.raises(ValueError, match="non-finite"):
+        expm(np.array([[0.0, np.nan], [0.0, 0.0]]))
+
+
+def test_numpy_expm_matches_scipy_on_the_integrators_matrices(paper):
+    """The stepper's matrices are stiff (eigenvalues to ~1e8 1/s) and very non-normal, so exp is
+    ill-conditioned there: both ours and scipy's are ~4e-12 from a 50-digit reference at h = 1 ms (measured
+    with mpmath, see fmu_build/physics/expm.py); they agree to 1e-10 of the largest entry from 10 us to 10 ms."""
+    from scipy.linalg import expm as scipy_expm
+    from fmu_build.physics.expm import expm
+    from fmu_build.physics.integrator import LinearRig
+    worst = 0.0
+    for with_pi in (False, True):
+        rig = LinearRig(paper, with_pi, True)
+        for mode in rig.modes:
+            for h in (1e-5, 1e-4, 1e-3, 2e-3, 1e-2):
+                a = _augmented(rig, mode, h)
+                ref = scipy_expm(a)
+                worst = max(worst, np.max(np.abs(expm(a) - ref)) / np.max(np.abs(ref)))
+    assert worst <= 1e-10, worst
+
+
+FRESH_START = r'''
+import json, sys, time
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave
+md = read_model_description(sys.argv[1])
+f = FMU2Slave(guid=md.guid, unzipDirectory=extract(sys.argv[1]), modelIdentifier="DrillingRig", instanceName="r")
+t0 = time.perf_counter()
+f.instantiate()
+f.setupExperiment(startTime=0.0)
+f.enterInitializationMode()
+f.exitInitializationMode()
+t1 = time.perf_counter()
+f.doStep(0.0, 0.01)
+print(json.dumps({"start": t1 - t0, "scipy_linalg": "scipy.linalg" in sys.modules}), flush=True)
+import os; os._exit(0)
+'''
+
+
+def test_drilling_rig_starts_in_a_fresh_process_within_0_1_s(fmus):
+    """Instantiate and initialize DrillingRig in a fresh process: 0.04-0.05 s measured (was 0.20-0.30 s, mostly
+    the import of scipy.linalg, which no FMU needs now). Best of three, for a shared machine."""
+    import json
+    import subprocess
+    import sys
+    got = []
+    for _ in range(3):
+        r = subprocess.run([sys.executable, "-c", FRESH_START, str(fmus["DrillingRig"])], capture_output=True,
+                           text=True, timeout=120)
+        assert r.returncode == 0, r.stderr[-2000:]
+        got.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    assert not any(g["scipy_linalg"] for g in got), "an FMU imported scipy.linalg"
+    assert min(g["start"] for g in got) <= 0.1, got

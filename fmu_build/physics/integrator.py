@@ -23,9 +23,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from .chain import chain_matrices
+from .expm import expm          # numpy only: an FMU starts without the 0.2 s import of scipy.linalg
 from .friction import is_stuck, make_friction
 from .params import FRICTION_PARAMETERS, RigParams
 
