@@ -13,7 +13,8 @@
    ours then takes its general path, with the ramp as an external signal).
    Prints microseconds per step and the ratio to our master. The FMUs' own cost is in every figure.
 2. The 40 s paper scenario (bit_torque_15s, layout rig: DrillingRig + BitTorqueController) at 1 ms and at the
-   default step, as real-time factor.
+   default step, as real-time factor (the whole run: the FMUs' start-up included; the very first run of this
+   process starts them cold, later ones find their Python modules loaded).
 3. With --hour: one simulated hour of the baseline at the default step, RSS before and after (results
    streamed to CSV, not held).
 Numbers go in the README; nothing here is asserted.
@@ -216,7 +217,7 @@ def main():
         s = system_for(sc, step=h, build_dir=d)
         walls = [run(s, writers=[CsvWriter(ROOT / "out" / "bench" / f"paper_{h:g}.csv")]).wall_s for _ in range(5)]
         print(f"   step {h:g} s, recorded every {oi:g} s: {min(walls):.2f} s wall (best of 5), "
-              f"{40 / min(walls):.0f}x real time")
+              f"{40 / min(walls):.0f}x real time; first of the 5: {walls[0]:.2f} s, {40 / walls[0]:.0f}x")
     # the triggered controller measures both speeds: two FMI calls a step more than the timed one
     sc = load("triggered_falling")
     sc.output_interval = 1e-2

@@ -8,7 +8,8 @@ machine then hits both alike); each keeps its best. Measured, per tree, with tha
 
 1. the two-FMU loop (SpeedController <-> DCMotor), 20000 steps of 1 ms, per step [us]: constant set-point
    (the loop settles) and ramped set-point (every input changes every step);
-2. the 40 s paper scenario bit_torque_15s (rig layout) at 10 ms, and at 1 ms recorded every 10 ms [s wall];
+2. the 40 s paper scenario bit_torque_15s (rig layout) at 10 ms, and at 1 ms recorded every 10 ms [s wall]:
+   best of three runs in one process, and the first run of a fresh process (the FMUs' start-up cold);
 3. with ``--hour``: ``drillsim run`` of one simulated hour of the baseline at 10 ms vs 6 minutes, peak RSS [MB]
    (CSV, MAT, summary, plots: the whole command).
 Nothing is asserted; the figures go to docs/performance.md as ranges.
@@ -67,6 +68,16 @@ os._exit(0)
 """
 
 
+# the first run in a fresh process: FMU start-up (imports in the FMUs' Python, instantiation) included cold
+_PAPER_COLD = """
+sc = load("bit_torque_15s")
+sc.output_interval = 1e-2
+s = system_for(sc, step={h}, build_dir=d)
+print("RESULT", run(s).wall_s, flush=True)
+os._exit(0)
+"""
+
+
 def _child(tree, fmus, body, **kw):
     code = _PRELUDE.format(tree=str(tree), fmus=str(fmus)) + body.format(**kw)
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=900, cwd=tree)
@@ -113,7 +124,9 @@ def main():
     cases = {"2-FMU loop, constant set-point [us/step]": (_LOOP, {"ramp": False}),
              "2-FMU loop, ramped set-point [us/step]": (_LOOP, {"ramp": True}),
              "bit_torque_15s, 10 ms [s wall]": (_PAPER, {"h": 1e-2}),
-             "bit_torque_15s, 1 ms, recorded every 10 ms [s wall]": (_PAPER, {"h": 1e-3})}
+             "bit_torque_15s, 1 ms, recorded every 10 ms [s wall]": (_PAPER, {"h": 1e-3}),
+             "bit_torque_15s, 10 ms, first run of a process [s wall]": (_PAPER_COLD, {"h": 1e-2}),
+             "bit_torque_15s, 1 ms, rec. 10 ms, first run of a process [s wall]": (_PAPER_COLD, {"h": 1e-3})}
     if a.only:
         cases = {c: v for c, v in cases.items() if a.only in c}
     best = {(c, k): [] for c in cases for k in trees}
