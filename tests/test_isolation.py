@@ -113,8 +113,10 @@ from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
 log_output_level(CosimLogLevel.ERROR)
 from libcosimpy.CosimExecution import CosimExecution
 from libcosimpy.CosimObserver import CosimObserver
+from fmpy import simulate_fmu
+simulate_fmu(sys.argv[1], stop_time=0.05, step_size=0.01)   # FMPy first: it deletes its extraction after
 out = []
-for ssp in sys.argv[1:]:
+for ssp in sys.argv[2:]:
     ex = CosimExecution.from_ssp_file(ssp_path=ssp, step_size=10_000_000)
     obs = CosimObserver.create_last_value()
     ex.add_observer(observer=obs)
@@ -130,8 +132,9 @@ os._exit(0)
 
 
 def test_two_libcosim_executions_in_one_process(fmudir, tmp_path):
-    """Two libcosim executions of the exported SSP, one after the other in one process (before: a segfault
-    in the second), give the same trace."""
+    """fmpy.simulate_fmu on DrillingRig, then two libcosim executions of the exported SSP (DrillingRig and
+    BitTorqueController), one after the other in one process: both run and give the same trace (before, the
+    bit controller's code was looked up in DrillingRig's folder, which FMPy had deleted)."""
     from cosim.interop.ssp import export_ssp
     from cosim.rig.runner import system_for
     from cosim.rig.scenario import load
@@ -139,7 +142,7 @@ def test_two_libcosim_executions_in_one_process(fmudir, tmp_path):
     s.stop_time = 1.0
     ssp = export_ssp(s, tmp_path / "a.ssp", name="a")
     shutil.copy(ssp, tmp_path / "b.ssp")
-    w = _py(LIBCOSIM_TWICE, ssp, tmp_path / "b.ssp")
+    w = _py(LIBCOSIM_TWICE, fmudir / "DrillingRig.fmu", ssp, tmp_path / "b.ssp")
     assert len(w) == 2 and w[0] == w[1] and w[0] > 0.1   # the top drive spins up
 
 
