@@ -67,29 +67,37 @@ def _balance(a):
 
 
 def expm(a) -> np.ndarray:
-    """exp(a) of a square real matrix."""
+    """exp(a) of a square real matrix; all NaN when a has a non-finite entry or exp(a) overflows (as scipy's
+    gives NaN there: the integrator's outputs then turn NaN, which the master reports by name)."""
     a = np.asarray(a, dtype=float)
     if a.ndim != 2 or a.shape[0] != a.shape[1]:
         raise ValueError(f"expm needs a square matrix, got shape {a.shape}")
+    nan = np.full(a.shape, math.nan)
     if not np.all(np.isfinite(a)):
-        raise ValueError("expm: the matrix has a non-finite entry")
-    a, d = _balance(a)
-    eye = np.eye(a.shape[0])
-    a2 = a @ a
-    a4 = a2 @ a2
-    a6 = a4 @ a2
-    d6 = _norm1(a6) ** (1 / 6)
-    d8 = _norm1(a4 @ a4) ** (1 / 8)
-    d10 = _norm1(a4 @ a6) ** (1 / 10)
-    eta = min(max(_norm1(a4) ** (1 / 4), d6, d8), max(d8, d10))
-    s = max(0, math.ceil(math.log2(eta / _THETA_13))) if eta > 0 else 0
-    s += _ell(a * 2.0 ** -s, _norm1(a) * 2.0 ** -s)
-    if s:
-        a, a2, a4, a6 = (x * 2.0 ** (-k * s) for x, k in ((a, 1), (a2, 2), (a4, 4), (a6, 6)))
+        return nan
+    with np.errstate(over="ignore", invalid="ignore"):
+        a, d = _balance(a)
+        a2 = a @ a
+        a4 = a2 @ a2
+        a6 = a4 @ a2
+        eta = min(max(_norm1(a4) ** (1 / 4), _norm1(a6) ** (1 / 6), _norm1(a4 @ a4) ** (1 / 8)),
+                  max(_norm1(a4 @ a4) ** (1 / 8), _norm1(a4 @ a6) ** (1 / 10)))
+        if not math.isfinite(eta):
+            return nan
+        s = max(0, math.ceil(math.log2(eta / _THETA_13))) if eta > 0 else 0
+        s += _ell(a * 2.0 ** -s, _norm1(a) * 2.0 ** -s)
+        if s:
+            a, a2, a4, a6 = (x * 2.0 ** (-k * s) for x, k in ((a, 1), (a2, 2), (a4, 4), (a6, 6)))
+        r = _pade13(a, a2, a4, a6)
+        for _ in range(s):
+            r = r @ r
+        return r * d[:, None] / d[None, :]               # exp(D B D^-1) = D exp(B) D^-1
+
+
+def _pade13(a, a2, a4, a6):
+    """The [13/13] Padé approximant of exp(a), from a's even powers."""
     b = _B
+    eye = np.eye(a.shape[0])
     u = a @ (a6 @ (b[13] * a6 + b[11] * a4 + b[9] * a2) + b[7] * a6 + b[5] * a4 + b[3] * a2 + b[1] * eye)
     v = a6 @ (b[12] * a6 + b[10] * a4 + b[8] * a2) + b[6] * a6 + b[4] * a4 + b[2] * a2 + b[0] * eye
-    r = np.linalg.solve(v - u, v + u)
-    for _ in range(s):
-        r = r @ r
-    return r * d[:, None] / d[None, :]                   # exp(D B D^-1) = D exp(B) D^-1
+    return np.linalg.solve(v - u, v + u)
