@@ -104,16 +104,26 @@ def _cmd_run(a):
     from .rig.runner import is_ssp, run_scenario
     from .rig.scenario import load
     mult = _multiples(a.multiple)
+    record = [x.strip() for x in a.record.split(",") if x.strip()] if a.record else None
     if is_ssp(a.scenario):
-        r, summary = run_ssp(a.scenario, out=a.out, step=a.step, algorithm=a.algorithm, plots=not a.no_plot)
+        if a.layout:
+            raise ValueError(f"--layout {a.layout} does not apply to an SSP: its system is wired in the file "
+                             f"({a.scenario})")
+        r, summary = run_ssp(a.scenario, out=a.out, step=a.step, algorithm=a.algorithm, plots=not a.no_plot,
+                             record=record, step_multiples=mult, output_interval=a.output_interval)
         _print_run(r, summary)
+        if summary.get("ignored"):
+            print(f"drillsim run: note: ignored in {a.scenario} (drawing data, annotations): "
+                  f"{'; '.join(summary['ignored'])}", file=sys.stderr)
         return _exit_code(r)
     sc = load(a.scenario)
+    if sc.system is not None and a.layout:
+        raise ValueError(f"--layout {a.layout} does not apply to {a.scenario}: its [system] table wires the FMUs "
+                         "itself")
     if sc.system is None:
         w = stability_warning(a.layout or sc.layout, a.algorithm or sc.algorithm, a.step or sc.step)
         if w:
             print(f"drillsim run: warning: {w}", file=sys.stderr)
-    record = [x.strip() for x in a.record.split(",") if x.strip()] if a.record else None
     r, summary = run_scenario(a.scenario, out=a.out, layout=a.layout, algorithm=a.algorithm, step=a.step,
                               build_dir=a.build_dir, plots=not a.no_plot, step_multiples=mult,
                               output_interval=a.output_interval, record=record)

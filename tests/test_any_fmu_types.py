@@ -398,3 +398,26 @@ def test_missing_wrong_platform_or_corrupt_binary_is_named(typed, tmp_path):
     r = run(System({"u": Component("u", bad)}, [], [], [], None, "jacobi", 0.1, 1.0, 0.1), writers=[MemoryWriter()])
     assert not r.success and r.error.instance == "u"
     assert f"bad.fmu: cannot load binaries/{fmpy.platform}/Typed.so" in r.message and "ELF" in r.message
+
+
+def test_typed_system_through_ssp_equals_the_system(typed, tmp_path):
+    """Typed connectors, typed parameter bindings and typed constant inputs survive an SSP export and import:
+    the imported system's run equals the original's value by value."""
+    from cosim.interop.ssp import export_ssp, import_ssp
+    sig = [Signal("a.r_in", "constant", {"value": 0.75}), Signal("a.i_in", "constant", {"value": 4}),
+           Signal("a.e_in", "constant", {"value": "mid"}), Signal("a.b_in", "constant", {"value": True}),
+           Signal("a.s_in", "constant", {"value": "y"})]
+    s = System({"a": Component("a", typed["Typed"], 1, {"gain": 3.0, "x0": 2.0}),
+                "b": Component("b", typed["Typed"], 1, {"bias": 0.25})}, list(CHAIN), sig, [],
+               [f"{i}.{o}" for i in ("a", "b") for o in OUTPUTS], "jacobi", 0.1, 1.0, 0.1)
+    p = export_ssp(s, tmp_path / "typed.ssp", name="typed")
+    with zipfile.ZipFile(p) as z:
+        ssd = z.read("SystemStructure.ssd").decode()
+    for t in ("Integer", "Boolean", "String"):
+        assert f"<ssc:{t}" in ssd, t
+    back = import_ssp(p)
+    back.record = list(s.record)
+    assert {c.dst: c.src for c in back.connections} == {c.dst: c.src for c in s.connections}
+    got, want = MemoryWriter(), MemoryWriter()
+    assert run(back, writers=[got]).success and run(s, writers=[want]).success
+    assert got.rows == want.rows and got.rows[-1][-1] == "y/4/14"

@@ -215,3 +215,29 @@ def test_extractions_are_removed_at_exit(tmp_path, fmudir):
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert [p.name for p in tmp.iterdir() if p.name.startswith("drillsim_")] == []
+
+
+def test_flags_of_an_ssp_run_apply_or_are_refused(tmp_path, fmudir):
+    """--record, --output-interval and --multiple act on an SSP run; --layout is refused by name; the result is
+    named after the archive or folder, inside --out."""
+    assert drillsim("export-ssp", "bit_torque_15s", "p.ssp", cwd=tmp_path, fmudir=fmudir).returncode == 0
+    r = drillsim("run", "p.ssp", "--out", "o", "--no-plot", "--record", "rig.w_bit", "--output-interval", "0.1",
+                 "--multiple", "bit=2", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 0, r.stderr
+    csv = read_csv(str(tmp_path / "o" / "p.csv"))
+    assert csv.dtype.names == ("time", "rig.w_bit") and len(csv) == 401
+    summary = json.loads((tmp_path / "o" / "p_summary.json").read_text())
+    assert summary["instances"]["bit"]["step_multiple"] == 2
+    r = drillsim("run", "p.ssp", "--layout", "rig", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 2 and "--layout rig does not apply to an SSP" in r.stderr
+    r = drillsim("run", "p.ssp", "--record", "rig.w_bit,rig.w_bit", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 2 and "record names ['rig.w_bit'] more than once" in r.stderr
+    r = drillsim("run", "p.ssp", "--multiple", "nope=2", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 2 and "has no instance 'nope'" in r.stderr
+    unpacked = tmp_path / "unpacked"
+    import zipfile
+    with zipfile.ZipFile(tmp_path / "p.ssp") as z:
+        z.extractall(unpacked)
+    r = drillsim("run", ".", "--out", "../x", "--no-plot", cwd=unpacked, fmudir=fmudir)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "x" / "unpacked.csv").exists() and not (tmp_path / "x.csv").exists()

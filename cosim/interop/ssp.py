@@ -58,10 +58,13 @@ def _q(ns, tag):
 
 
 def _typed(parent, ns, v, value):
+    """A value of ``v``'s type (checked as the master checks it; an Enumeration by its item's value, as an
+    ssv:Integer)."""
+    from ..core.fmi import typed_value
     t = {"Real": "Real", "Integer": "Integer", "Boolean": "Boolean", "String": "String", "Enumeration": "Integer"}[v.type]
-    if t == "Boolean":
-        value = "true" if value in (True, "true", 1) else "false"
-    ET.SubElement(parent, _q(ns, t), {"value": repr(float(value)) if t == "Real" else str(value)})
+    value = typed_value(v, value)
+    text = repr(value) if t == "Real" else ("true" if value else "false") if t == "Boolean" else str(value)
+    ET.SubElement(parent, _q(ns, t), {"value": text})
 
 
 def export_ssp(system: System, out, name="system", proxyfmu=False):
@@ -424,24 +427,37 @@ def fmpy_parameter_set(path):
     return out
 
 
-def run_ssp(path, out="out", step=None, algorithm=None, plots=True, progress=True, keep=False):
+def run_ssp(path, out="out", step=None, algorithm=None, plots=True, progress=True, keep=False, record=None,
+            step_multiples=None, output_interval=None):
     """``drillsim run <file.ssp | folder>``: import, run through the master, write <out>/<name>.csv, .mat,
-    _summary.json and (for our rig's signals) the PNG pair. Returns (RunResult, summary)."""
+    _summary.json and (for our rig's signals) the PNG pair, <name> the archive's or the folder's name.
+    ``record`` (instance.variable names), ``step_multiples`` ({instance: m}) and ``output_interval`` [s]
+    replace the file's (each checked like a scenario's). Returns (RunResult, summary)."""
     from ..core.results import write_summary
-    from ..rig.runner import run_summary, run_to_files
+    from ..rig.runner import output_folder, run_summary, run_to_files
     path = Path(path)
-    system, ignored = read_ssp(path, step=step)
+    system, ignored = read_ssp(path, step=step, output_interval=output_interval)
     if algorithm:
         system.algorithm = algorithm
-    stem = Path(out) / path.stem
-    r, sinks = run_to_files(system, stem, progress, keep=keep)
-    summary = run_summary(r, system, {"ssp": str(path), "ignored": ignored})
-    r.outputs["summary"] = write_summary(Path(f"{stem}_summary.json"), summary)
-    if plots and r.steps:
-        from ..rig.plotting import plot_pair
-        try:
-            r.outputs["plots"] = plot_pair(sinks["plot"].data(), stem, title=path.name,
-                                           envelope=sinks["plot"].envelope())
-        except KeyError:
-            pass                       # not our rig: no paper figure pair to draw
+    for n, m in (step_multiples or {}).items():
+        if n not in system.instances:
+            raise SystemConfigError([f"--multiple {n}={m}: {path} has no instance {n!r}; its instances: "
+                                     f"{sorted(system.instances)}"])
+        system.instances[n].step_multiple = m
+    if record:
+        system.record = list(record)
+    with output_folder(out):
+        stem = Path(out) / (path.resolve().stem if path.suffix == ".ssp" else path.resolve().name)
+        r, sinks = run_to_files(system, stem, progress, keep=keep)
+        summary = run_summary(r, system, {"ssp": str(path), "ignored": ignored})
+        if plots and r.steps:
+            from ..rig.plotting import plot_pair
+            try:
+                r.outputs["plots"] = plot_pair(sinks["plot"].data(), stem, title=path.name,
+                                               envelope=sinks["plot"].envelope())
+            except KeyError:
+                pass                       # not our rig: no paper figure pair to draw
+        summary["files"] = [str(p) for k, v in r.outputs.items() if k != "data"
+                            for p in (v if isinstance(v, list) else [v])] + [f"{stem}_summary.json"]
+        r.outputs["summary"] = write_summary(Path(f"{stem}_summary.json"), summary)
     return r, summary
