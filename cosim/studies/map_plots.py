@@ -1,0 +1,117 @@
+"""Heat maps of a stick-slip map (``drillsim map``): severity and stick fraction per grid point (the mean over
+its samples), and with Monte Carlo the probability of stick-slip (the share of samples whose window is
+stick-slip), the scenario's own operating point marked (the paper's: w_ref = 2 rad/s, "the top drive motor is
+started at 2 rad/s", Sect. 3; N_f = 26 N, Table 2). A one-axis map is drawn as curves; failed points are left
+blank (grey)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["plot_map", "grid_means", "operating_point"]
+
+LABELS = {"w_ref": "top-drive set-point w_ref [rad/s]", "N_f": "normal force N_f [N]",
+          "bit.level": "J1 torque level [N m]", "bit.phase": "switch-on phase [1] (0 = breakaway)",
+          "bit.t_on": "switch-on time [s]", "mu_brk": "breakaway coefficient mu_brk [1]",
+          "mu_c": "Coulomb coefficient mu_c [1]"}
+
+
+def grid_means(spec, rows):
+    """{"severity", "stick_fraction", "p_stick_slip", "failed"}: arrays shaped like the grid (nan where no sample
+    of a point succeeded)."""
+    shape = tuple(len(v) for _, v in spec.axes)
+    acc = {k: np.zeros(spec.n_grid) for k in ("severity", "stick_fraction", "p_stick_slip", "n", "failed")}
+    for r in rows:
+        g = r["id"] // spec.samples
+        if not r["success"]:
+            acc["failed"][g] += 1
+            continue
+        acc["n"][g] += 1
+        acc["severity"][g] += r["severity"] if math.isfinite(r["severity"]) else 0.0
+        acc["stick_fraction"][g] += r["stick_fraction"]
+        acc["p_stick_slip"][g] += bool(r["stick_slip"])
+    n = np.where(acc["n"] > 0, acc["n"], np.nan)
+    return {k: (acc[k] / n).reshape(shape) for k in ("severity", "stick_fraction", "p_stick_slip")} | \
+        {"failed": acc["failed"].reshape(shape)}
+
+
+def operating_point(spec, sc):
+    """The scenario's own value of each axis (None where it has none)."""
+    from .maps import _cycle
+    out = []
+    for name, _ in spec.axes:
+        if not name.startswith("bit."):
+            out.append(float(getattr(sc.params, name)))
+        elif sc.bit_torque.get("kind") != "timed":
+            out.append(None)
+        elif name == "bit.level":
+            out.append(float(sc.bit_torque["level"]))
+        elif name in ("bit.t_on", "bit.t_off"):
+            out.append(float(sc.bit_torque["windows"][0][0 if name == "bit.t_on" else 1]))
+        else:                                   # the phase of the scenario's switch-on time in its own cycle
+            t_on = sc.bit_torque["windows"][0][0]
+            try:
+                tb, T = _cycle(sc.params, t_on - 6.0, sc.step, sc.h_max, sc.friction)
+                out.append(((t_on - tb) / T) % 1.0)
+            except ValueError:
+                out.append(None)
+    return out
+
+
+def _edges(v):
+    v = np.asarray(v, float)
+    if v.size == 1:
+        return np.array([v[0] - 0.5, v[0] + 0.5])
+    mid = (v[1:] + v[:-1]) / 2
+    return np.r_[2 * v[0] - mid[0], mid, 2 * v[-1] - mid[-1]]
+
+
+def plot_map(d, spec, rows, sc):
+    """Write <d>/severity.png, stick_fraction.png (and p_stick_slip.png with samples); return the paths."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    if len(spec.axes) > 2:
+        return []
+    means = grid_means(spec, rows)
+    op = operating_point(spec, sc)
+    kinds = [("severity", "severity (max - min) / (2 mean) [1]", "magma"),
+             ("stick_fraction", "stick fraction [1]", "viridis")]
+    if spec.samples > 1:
+        kinds.append(("p_stick_slip", f"P(stick-slip) over {spec.samples} samples [1]", "coolwarm"))
+    paths = []
+    for key, label, cmap in kinds:
+        fig, ax = plt.subplots(figsize=(6.4, 4.8))
+        if len(spec.axes) == 1:
+            (name, v), = spec.axes
+            ax.plot(v, means[key], "o-")
+            ax.set_xlabel(LABELS.get(name, name))
+            ax.set_ylabel(label)
+            if op[0] is not None:
+                ax.axvline(op[0], color="k", ls="--", label=f"{sc.name}'s operating point")
+        else:
+            _heat(ax, spec, means[key], label, cmap, key, fig)
+            if None not in op:
+                ax.plot(*op, marker="*", ms=16, color="white", mec="black", ls="",
+                        label=f"{sc.name}'s operating point")
+        ax.set_title(f"{sc.name}: {key.replace('_', ' ')} over window {spec.window!r} ({spec.engine})", fontsize=9)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=8)
+        fig.tight_layout()
+        path = d / f"{key}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def _heat(ax, spec, z, label, cmap, key, fig):
+    (nx, vx), (ny, vy) = spec.axes
+    vmax = {"severity": max(1.0, float(np.nanmax(z)) if np.isfinite(z).any() else 1.0)}.get(key, 1.0)
+    m = ax.pcolormesh(_edges(vx), _edges(vy), np.ma.masked_invalid(z).T, cmap=cmap, vmin=0.0, vmax=vmax,
+                      shading="flat")
+    m.cmap.set_bad("0.75")
+    fig.colorbar(m, ax=ax, label=label)
+    ax.set_xlabel(LABELS.get(nx, nx))
+    ax.set_ylabel(LABELS.get(ny, ny))

@@ -1,0 +1,598 @@
+"""``drillsim map``: stick-slip maps and Monte Carlo over a scenario's parameters, on one core, a local process
+pool or a Dask cluster.
+
+A map is a grid (``--grid NAME=START:STOP:N``, or ``NAME=V1,V2,...``; one axis per option, row-major) times
+``--samples`` random draws of the ``--sample "NAME~normal(MU,SIGMA)"`` parameters. Every point is one run of
+the scenario with those values, either through the FMUs and the co-simulation master (``engine="fmu"``, the
+default: :func:`cosim.rig.runner.system_for` + :func:`cosim.core.master.run` into the run's streaming summary
+sink, no files) or through the batched physics (``engine="batch"``: :mod:`fmu_build.physics.batch`, B points
+per call). Parameter names: any number of :class:`~fmu_build.physics.params.RigParams` (``w_ref``, ``N_f``,
+``mu_brk`` ...), and for a timed J1 torque ``bit.level``, ``bit.t_on``, ``bit.t_off`` and ``bit.phase`` (the
+switch-on time as a fraction of the stick-slip cycle, 0 = breakaway, found in the point's baseline run).
+
+Each point's draws come from its own seed (``numpy.random.default_rng([seed, point id])``), so a point's
+values and result do not depend on the executor or the number of workers. Finished points are appended to
+``OUT/points.csv`` (one flushed line each, full precision): a rerun skips them, a killed map loses no finished
+point. At the end the table goes to ``OUT/map.parquet`` (pyarrow) or ``OUT/map.csv``, and the heat maps to
+``OUT/*.png``. A point that fails is a row with ``success`` false and its message; the map goes on.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import re
+import sys
+import time
+from dataclasses import dataclass, field, fields, replace
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from fmu_build.physics.params import RigParams
+
+__all__ = ["MapSpec", "parse_grid", "parse_sample", "make_spec", "plan_points", "run_map", "run_point_fmu",
+           "run_points_batch", "ENGINES", "EXECUTORS", "DISTRIBUTIONS", "RESULT_COLUMNS", "read_table"]
+
+ENGINES = ("fmu", "batch")
+EXECUTORS = ("serial", "process", "dask")
+BIT_NAMES = ("bit.level", "bit.t_on", "bit.t_off", "bit.phase")
+RIG_NAMES = tuple(f.name for f in fields(RigParams)
+                  if isinstance(f.default, (int, float)) and not isinstance(f.default, bool) and f.name != "n")
+DISTRIBUTIONS = {"normal": ("mu", "sigma"), "uniform": ("low", "high"), "lognormal": ("mu", "sigma")}
+RESULT_COLUMNS = ("onset", "severity", "stick_fraction", "period", "stick_slip", "success", "message", "wall_s")
+JOURNAL, SPEC_FILE = "points.csv", "map.json"
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """What a map is: its scenario, axes [(name, values)], sampled parameters [(name, distribution, args)],
+    samples per grid point, seed, engine and the metric window. Two runs of one spec give the same table."""
+    scenario: str
+    axes: tuple
+    draws: tuple = ()
+    samples: int = 1
+    seed: int = 0
+    engine: str = "fmu"
+    window: str = ""
+
+    @property
+    def names(self):
+        return [n for n, _ in self.axes] + [n for n, _, _ in self.draws]
+
+    @property
+    def n_grid(self):
+        return int(np.prod([len(v) for _, v in self.axes]))
+
+    @property
+    def n_points(self):
+        return self.n_grid * self.samples
+
+    def to_json(self):
+        return {"scenario": self.scenario, "axes": [[n, list(map(float, v))] for n, v in self.axes],
+                "draws": [[n, d, list(a)] for n, d, a in self.draws], "samples": self.samples, "seed": self.seed,
+                "engine": self.engine, "window": self.window}
+
+
+def _check_name(name, what, value):
+    if name not in RIG_NAMES + BIT_NAMES:
+        raise ValueError(f"{what} {value!r}: unknown parameter {name!r}; valid: {list(RIG_NAMES + BIT_NAMES)}")
+
+
+def parse_grid(text):
+    """``NAME=START:STOP:N`` (N evenly spaced values, both ends included) or ``NAME=V1,V2,...`` -> (name, values)."""
+    rule = "must be NAME=START:STOP:N (N >= 1 values from START to STOP) or NAME=V1,V2,..."
+    name, eq, rest = str(text).partition("=")
+    name = name.strip()
+    if not eq or not name or not rest.strip():
+        raise ValueError(f"--grid {text!r} {rule}")
+    _check_name(name, "--grid", text)
+    try:
+        if ":" in rest:
+            a, b, n = rest.split(":")
+            if not re.fullmatch(r"\s*\d+\s*", n) or int(n) < 1:
+                raise ValueError(f"--grid {text!r}: N must be a whole number >= 1, got {n.strip()!r}")
+            values = np.linspace(float(a), float(b), int(n))
+        else:
+            values = np.array([float(x) for x in rest.split(",")])
+    except ValueError as e:
+        if str(e).startswith("--grid"):
+            raise
+        raise ValueError(f"--grid {text!r} {rule}; {e}") from None
+    if not np.all(np.isfinite(values)):
+        raise ValueError(f"--grid {text!r}: values must be finite numbers, got {values.tolist()}")
+    return name, tuple(float(v) for v in values)
+
+
+def parse_sample(text):
+    """``NAME~DIST(A,B)`` with DIST one of :data:`DISTRIBUTIONS` -> (name, dist, (A, B))."""
+    m = re.fullmatch(r"\s*([\w.]+)\s*~\s*(\w+)\s*\(([^)]*)\)\s*", str(text))
+    if not m:
+        raise ValueError(f"--sample {text!r} must be NAME~DIST(A,B) with DIST one of {sorted(DISTRIBUTIONS)}, "
+                         "e.g. \"mu_brk~normal(0.6,0.05)\"")
+    name, dist, args = m.groups()
+    _check_name(name, "--sample", text)
+    if dist not in DISTRIBUTIONS:
+        raise ValueError(f"--sample {text!r}: unknown distribution {dist!r}; valid: {sorted(DISTRIBUTIONS)}")
+    try:
+        a = tuple(float(x) for x in args.split(","))
+    except ValueError:
+        raise ValueError(f"--sample {text!r}: the arguments must be numbers, got {args!r}") from None
+    if len(a) != 2 or not all(map(math.isfinite, a)):
+        raise ValueError(f"--sample {text!r}: {dist} takes two finite numbers {DISTRIBUTIONS[dist]}, got {args!r}")
+    if (dist != "uniform" and a[1] < 0) or (dist == "uniform" and not a[1] > a[0]):
+        raise ValueError(f"--sample {text!r}: " + ("sigma must be >= 0" if dist != "uniform" else
+                                                   "high must be > low") + f", got {args!r}")
+    return name, dist, a
+
+
+def make_spec(scenario, grids, samples_of=(), samples=None, seed=0, engine="fmu", window=None):
+    """A validated :class:`MapSpec` from the command line's texts; ValueError naming the option, the rule and
+    the value."""
+    from ..rig.scenario import load
+    sc = load(scenario)
+    if sc.system is not None:
+        raise ValueError(f"scenario {sc.name} wires its own [system]; a map needs a scenario of our rig")
+    if engine not in ENGINES:
+        raise ValueError(f"--engine must be one of {list(ENGINES)}, got {engine!r}")
+    axes = [parse_grid(g) for g in grids or []]
+    if not axes:
+        raise ValueError("a map needs at least one --grid NAME=START:STOP:N")
+    draws = [parse_sample(s) for s in samples_of or []]
+    names = [n for n, _ in axes] + [n for n, _, _ in draws]
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise ValueError(f"parameter(s) {dup} given more than once in --grid/--sample; each names one axis")
+    if samples is None:
+        samples = 1 if not draws else 100
+    if not (isinstance(samples, int) and samples >= 1):
+        raise ValueError(f"--samples must be a whole number >= 1, got {samples!r}")
+    if samples > 1 and not draws:
+        raise ValueError(f"--samples {samples} needs at least one --sample NAME~DIST(A,B): without draws every "
+                         "sample of a point is the same run")
+    _check_bit(sc, names, engine)
+    return MapSpec(sc.name if Path(scenario).suffix != ".toml" else str(scenario), tuple(axes), tuple(draws),
+                   samples, int(seed), engine, _window(sc, window))
+
+
+def _check_bit(sc, names, engine):
+    kind = sc.bit_torque["kind"]
+    bit = [n for n in names if n.startswith("bit.")]
+    if bit and kind != "timed":
+        raise ValueError(f"parameters {bit} need a scenario with a timed J1 torque; {sc.name} has kind {kind!r}")
+    if engine == "batch" and kind not in ("none", "timed"):
+        raise ValueError(f"--engine batch runs J1 torque kinds 'none' and 'timed'; {sc.name} is {kind!r} "
+                         "(use --engine fmu)")
+    if engine == "batch" and sc.layout != "rig":
+        raise ValueError(f"--engine batch runs the rig with its speed loop inside (layout 'rig'); {sc.name} uses "
+                         f"layout {sc.layout!r} (use --engine fmu)")
+
+
+def _window(sc, window):
+    if not sc.windows:
+        raise ValueError(f"scenario {sc.name} has no [windows]; a map reports the metrics of one of them")
+    if window is None:
+        return next((k for k in ("stick_slip", "on") if k in sc.windows), next(iter(sc.windows)))
+    if window not in sc.windows:
+        raise ValueError(f"--window {window!r}: scenario {sc.name} has windows {list(sc.windows)}")
+    return window
+
+
+# ----- points ------------------------------------------------------------------------------------------------
+
+def _draw(rng, dist, a):
+    if dist == "normal":
+        return float(rng.normal(a[0], a[1]))
+    if dist == "lognormal":
+        return float(rng.lognormal(a[0], a[1]))
+    return float(rng.uniform(a[0], a[1]))
+
+
+def plan_points(spec: MapSpec):
+    """[(point id, {name: value})] in id order: grid index * samples + sample; the draws of point i from
+    ``default_rng([seed, i])``."""
+    out = []
+    grid = [dict(zip([n for n, _ in spec.axes], vals)) for vals in
+            np.array(np.meshgrid(*[v for _, v in spec.axes], indexing="ij")).reshape(len(spec.axes), -1).T]
+    for g, values in enumerate(grid):
+        for s in range(spec.samples):
+            i = g * spec.samples + s
+            v = {k: float(x) for k, x in values.items()}
+            if spec.draws:
+                rng = np.random.default_rng([spec.seed, i])
+                v.update({n: _draw(rng, d, a) for n, d, a in spec.draws})
+            out.append((i, v))
+    return out
+
+
+@lru_cache(maxsize=8)
+def _scenario(name):
+    from ..rig.scenario import load
+    return load(name)
+
+
+@lru_cache(maxsize=256)
+def _cycle(params: RigParams, t_from, h, h_max, friction):
+    """(first breakaway after t_from [s], period [s]) of the baseline stick-slip cycle of ``params``."""
+    from fmu_build.physics import metrics
+    from fmu_build.physics.simulate import simulate
+    r = simulate(params, round((t_from + 12.0) / h) * h, h, friction=friction, h_max=h_max)
+    b = metrics.breakaways(r["time"], r["w_bit"], params.w_ref)
+    b = b[b >= t_from]
+    if b.size < 2:
+        raise ValueError(f"bit.phase: no stick-slip cycle after {t_from:g} s in the baseline of this point "
+                         "(nothing to take a phase of)")
+    return float(b[0]), float(b[1] - b[0])
+
+
+def point_scenario(sc, values):
+    """The scenario of one point: ``sc`` with its parameters and J1 torque window replaced (ParameterError /
+    ValueError when a value breaks a rule)."""
+    rig = {k: v for k, v in values.items() if not k.startswith("bit.")}
+    p = sc.params.with_(**rig) if rig else sc.params
+    bit = dict(sc.bit_torque)
+    if any(k.startswith("bit.") for k in values):
+        (t_on, t_off), = bit["windows"]
+        t_on, t_off = values.get("bit.t_on", t_on), values.get("bit.t_off", t_off)
+        if "bit.phase" in values:
+            tb, T = _cycle(p, t_on, sc.step, sc.h_max, sc.friction)
+            span = t_off - t_on
+            t_on = round((tb + T * values["bit.phase"]) / sc.step) * sc.step
+            t_off = t_on + span
+        if not 0 <= t_on < t_off < sc.stop_time:
+            raise ValueError(f"J1 torque window [{t_on:g}, {t_off:g}) s must lie in [0, {sc.stop_time:g}) s")
+        bit["windows"] = [[float(t_on), float(t_off)]]
+        bit["level"] = float(values.get("bit.level", bit["level"]))
+    return replace(sc, params=p, bit_torque=bit)
+
+
+def _row(i, values, m=None, ok=True, message="", wall=0.0):
+    m = m or {}
+    return {"id": i, **values, "onset": m.get("onset", math.nan), "severity": m.get("severity", math.nan),
+            "stick_fraction": m.get("stick_fraction", math.nan), "period": m.get("period", math.nan),
+            "stick_slip": bool(m.get("stick_slip", False)), "success": bool(ok), "message": message,
+            "wall_s": wall}
+
+
+# ----- engines: each returns the rows of its points ------------------------------------------------------------
+
+def _plant_record(system):
+    return [r for r in system.record if r.endswith((".w_bit", ".w_td"))]
+
+
+def run_point_fmu(scenario, window, i, values, build_dir=None):
+    """One point through the FMUs and the master, into the run's own streaming summary (no files). Each
+    process extracts an FMU once (:func:`cosim.core.fmi.load_fmu` caches it); the master instantiates the
+    FMUs for every run (it has no API to reset and reuse an instance)."""
+    from ..core.master import run
+    from ..rig.runner import ScenarioSummary, system_for
+    t0 = time.perf_counter()
+    try:
+        sc = point_scenario(_scenario(scenario), values)
+        system = system_for(sc, build_dir=build_dir)
+        system.record = _plant_record(system)
+        sink = ScenarioSummary(sc, system.stop_time)
+        r = run(system, writers=[sink])
+        if r.interrupted:
+            raise KeyboardInterrupt
+        m = sink.metrics()
+        w = m.get("windows", {}).get(window)
+        msg = r.message if not r.success else ("" if w else f"window {window!r} was not reached")
+        return [_row(i, values, {"onset": m.get("onset", math.nan), **(w or {})}, r.success and bool(w), msg,
+                     time.perf_counter() - t0)]
+    except KeyboardInterrupt:
+        raise
+    except Exception as e:                  # one point's failure is its row, never the map's end
+        return [_row(i, values, ok=False, message=f"{type(e).__name__}: {e}", wall=time.perf_counter() - t0)]
+
+
+def run_points_batch(scenario, window, items, kernel="auto"):
+    """Points [(id, values)] through the batched physics: grouped by what a batch must share, each group one
+    :func:`~fmu_build.physics.batch.simulate_batch` call."""
+    from fmu_build.physics.batch import TimedBatch, shared_key, simulate_batch
+    base = _scenario(scenario)
+    rows, groups = [], {}
+    for i, values in items:
+        try:
+            sc = point_scenario(base, values)
+        except Exception as e:
+            rows.append(_row(i, values, ok=False, message=f"{type(e).__name__}: {e}"))
+            continue
+        groups.setdefault(shared_key(sc.params), []).append((i, values, sc))
+    for members in groups.values():
+        t0 = time.perf_counter()
+        scs = [sc for _, _, sc in members]
+        bit = None
+        if base.bit_torque["kind"] == "timed":
+            bit = TimedBatch(*zip(*[(s.bit_torque["windows"][0][0], s.bit_torque["windows"][0][1],
+                                     s.bit_torque["level"]) for s in scs]))
+        stats, st = simulate_batch([s.params for s in scs], base.stop_time, base.step, base.windows, bit,
+                                   base.friction, base.h_max, kernel=kernel)
+        w = stats.window(window)
+        finite = np.isfinite(st.x).all(axis=0)
+        wall = (time.perf_counter() - t0) / len(members)
+        for j, (i, values, _) in enumerate(members):
+            m = {"onset": stats.onset[j], **{k: w[k][j] for k in ("severity", "stick_fraction", "period",
+                                                                   "stick_slip")}}
+            rows.append(_row(i, values, m, bool(finite[j]), "" if finite[j] else
+                             "the state became non-finite (the run diverged)", wall))
+    return rows
+
+
+def _tasks(spec, todo, build_dir, workers, kernel):
+    """(function, args, [(id, values)]) per task: one point per task for the FMUs, about an equal share of the
+    points per worker (at most 576 a batch) for the batched physics."""
+    if spec.engine == "fmu":
+        return [(run_point_fmu, (spec.scenario, spec.window, i, v, build_dir), [(i, v)]) for i, v in todo]
+    size = max(1, min(576, math.ceil(len(todo) / max(1, workers))))
+    chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
+    return [(run_points_batch, (spec.scenario, spec.window, c, kernel), c) for c in chunks]
+
+
+# ----- executors: each calls ``emit(rows)`` as tasks finish ----------------------------------------------------
+
+def _failed(points, why):
+    return [_row(i, v, ok=False, message=why) for i, v in points]
+
+
+def _serial(tasks, emit, workers=1, scheduler=None):
+    for fn, args, _ in tasks:
+        emit(fn(*args))
+
+
+def _process(tasks, emit, workers=1, scheduler=None):
+    """A local process pool (fork: the workers start with this process's modules; no FMU is loaded here), at
+    most 4 tasks per worker in flight, so memory stays flat in the number of points."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+    pending, queue = {}, list(reversed(tasks))
+    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+    try:
+        while queue or pending:
+            while queue and len(pending) < 4 * workers:
+                task = queue.pop()
+                pending[ex.submit(task[0], *task[1])] = task
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in done:
+                if f not in pending:
+                    continue
+                task = pending.pop(f)
+                try:
+                    emit(f.result())
+                except BrokenProcessPool as e:         # a worker died (e.g. a crash inside an FMU): this task's
+                    emit(_failed(task[2], f"worker process died: {e}"))     # points fail, the others go again
+                    ex.shutdown(wait=False, cancel_futures=True)
+                    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+                    queue += list(pending.values())
+                    pending.clear()
+    finally:
+        ex.shutdown(wait=True, cancel_futures=True)
+
+
+def _dask(tasks, emit, workers=1, scheduler=None):
+    """Dask distributed: a LocalCluster of ``workers`` single-threaded worker processes, or the cluster whose
+    scheduler is at ``scheduler`` (``tcp://HOST:8786``). At most 4 tasks per worker in flight."""
+    from distributed import Client, LocalCluster, as_completed
+    cluster = None
+    if scheduler:
+        client = Client(scheduler, timeout="20s")
+    else:
+        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        client = Client(cluster)
+    try:
+        slots = 4 * max(1, len(client.scheduler_info().get("workers", {})) or workers)
+        queue, points = list(reversed(tasks)), {}
+
+        def submit():
+            fn, args, pts = queue.pop()
+            f = client.submit(fn, *args, pure=False)
+            points[f.key] = pts
+            return f
+
+        ac = as_completed([submit() for _ in range(min(slots, len(queue)))])
+        for f in ac:
+            pts = points.pop(f.key)
+            try:
+                emit(f.result())
+            except Exception as e:                     # a worker lost: the task's points are failed rows
+                emit(_failed(pts, f"dask task failed: {type(e).__name__}: {e}"))
+            if queue:
+                ac.add(submit())
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+EXECUTOR_FUNCTIONS = {"serial": _serial, "process": _process, "dask": _dask}
+
+
+# ----- the journal: one flushed CSV line per finished point ------------------------------------------------------
+
+def _columns(spec):
+    return ["id", *spec.names, *RESULT_COLUMNS]
+
+
+def _parse_cell(col, text):
+    if col == "id":
+        return int(text)
+    if col in ("success", "stick_slip"):
+        return text == "True"
+    if col == "message":
+        return text
+    return float(text)
+
+
+def read_journal(path, spec):
+    """The rows of a journal (a cut last line, from a killed map, is dropped and cut off the file)."""
+    cols, rows = _columns(spec), []
+    if not path.exists():
+        return rows
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        data = data[:data.rfind(b"\n") + 1]
+        path.write_bytes(data)
+    reader = csv.reader(data.decode("utf-8").splitlines())
+    header = next(reader, None)
+    if header is not None and header != cols:
+        raise ValueError(f"{path}: its columns {header} are not those of this map {cols}; use another --out")
+    for rec in reader:
+        if len(rec) == len(cols):
+            rows.append({c: _parse_cell(c, x) for c, x in zip(cols, rec)})
+    return rows
+
+
+class Journal:
+    def __init__(self, path, spec):
+        self.cols = _columns(spec)
+        new = not path.exists() or path.stat().st_size == 0
+        self.f = open(path, "a", newline="", encoding="utf-8")
+        self.w = csv.writer(self.f)
+        if new:
+            self.w.writerow(self.cols)
+            self.f.flush()
+
+    def write(self, row):
+        self.w.writerow([repr(row[c]) if isinstance(row[c], float) else row[c] for c in self.cols])
+        self.f.flush()
+
+    def close(self):
+        self.f.close()
+
+
+class Progress:
+    """One line on stderr: points done of the map, failures, rate and ETA (about every 0.5 s)."""
+
+    def __init__(self, total, done, stream=sys.stderr, every=0.5):
+        self.total, self.done0, self.done, self.failed = total, done, done, 0
+        self.stream, self.every = stream, every
+        self.t0 = self.t_shown = time.perf_counter()
+
+    def __call__(self, n_new, n_failed):
+        self.done += n_new
+        self.failed += n_failed
+        now = time.perf_counter()
+        if now - self.t_shown < self.every and self.done < self.total:
+            return
+        self.t_shown = now
+        rate = (self.done - self.done0) / max(now - self.t0, 1e-9)
+        eta = (self.total - self.done) / rate if rate > 0 else math.inf
+        n = int(30 * self.done / max(self.total, 1))
+        self.stream.write(f"\r  [{'#' * n}{'.' * (30 - n)}] {self.done}/{self.total} points, {self.failed} failed, "
+                          f"{rate:.2f} points/s, ETA {_hms(eta)}   ")
+        self.stream.flush()
+
+    def close(self):
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def _hms(s):
+    if not math.isfinite(s):
+        return "?"
+    s = int(round(s))
+    return f"{s // 3600}h{s % 3600 // 60:02d}m{s % 60:02d}s" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
+
+
+def _check_spec(out, spec):
+    """A folder holds one map: a rerun with another spec is refused, naming what differs."""
+    path = out / SPEC_FILE
+    new = spec.to_json()
+    if path.exists():
+        old = json.loads(path.read_text())
+        diff = sorted(k for k in new if old.get(k) != new[k])
+        if diff:
+            raise ValueError(f"{out} holds a map with other {diff} ({', '.join(f'{k}: {old.get(k)!r}' for k in diff)})"
+                             "; give another --out to start a new map")
+    else:
+        path.write_text(json.dumps(new, indent=1))
+
+
+def run_map(spec: MapSpec, out, executor="serial", workers=1, scheduler=None, build_dir=None, kernel="auto",
+            retry_failed=False, progress=True, plots=True, log=print):
+    """Run the points of ``spec`` not yet in ``out`` (all, the first time) and write the table and heat maps.
+    Returns {"table", "plots", "points", "ran", "failed", "wall_s"}."""
+    from ..rig.runner import output_folder
+    if executor not in EXECUTORS:
+        raise ValueError(f"--executor must be one of {list(EXECUTORS)}, got {executor!r}")
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"--workers must be a whole number >= 1, got {workers!r}")
+    if scheduler and executor != "dask":
+        raise ValueError(f"--scheduler {scheduler} needs --executor dask, got --executor {executor}")
+    if spec.engine == "fmu":
+        from ..rig.fmus import ensure_fmus, BUILD_DIR
+        build_dir = str(Path(build_dir or BUILD_DIR).resolve())
+        ensure_fmus(build_dir, log)
+    t0 = time.perf_counter()
+    with output_folder(out) as d:
+        _check_spec(d, spec)
+        done = {r["id"]: r for r in read_journal(d / JOURNAL, spec) if r["success"] or not retry_failed}
+        todo = [(i, v) for i, v in plan_points(spec) if i not in done]
+        if done:
+            log(f"{d}: {len(done)} of {spec.n_points} points already done; running the other {len(todo)}")
+        ran = _run_points(spec, d, todo, executor, workers, scheduler, build_dir, kernel, progress, len(done))
+        rows = {**done, **{r["id"]: r for r in ran}}
+        table = write_table(d, spec, [rows[i] for i in sorted(rows)])
+        figs = []
+        if plots:
+            from .map_plots import plot_map
+            figs = plot_map(d, spec, [rows[i] for i in sorted(rows)], _scenario(spec.scenario))
+    failed = sum(not r["success"] for r in rows.values())
+    return {"table": table, "plots": figs, "points": len(rows), "ran": len(ran), "failed": failed,
+            "wall_s": time.perf_counter() - t0}
+
+
+def _run_points(spec, d, todo, executor, workers, scheduler, build_dir, kernel, progress, n_done):
+    ran = []
+    journal = Journal(d / JOURNAL, spec)
+    bar = Progress(spec.n_points, n_done) if progress else None
+
+    def emit(rows):
+        for r in rows:
+            journal.write(r)
+        ran.extend(rows)
+        if bar:
+            bar(len(rows), sum(not r["success"] for r in rows))
+
+    try:
+        if todo:
+            tasks = _tasks(spec, todo, build_dir, workers if executor != "serial" else 1, kernel)
+            EXECUTOR_FUNCTIONS[executor](tasks, emit, workers, scheduler)
+    finally:
+        journal.close()
+        if bar and todo:
+            bar.close()
+    # the journal keeps only the columns of the table; rows without a finished run stay out of it
+    return ran
+
+
+def write_table(d, spec, rows):
+    """The map's table, sorted by point id: ``map.parquet`` when pyarrow is installed, else ``map.csv``."""
+    cols = _columns(spec)
+    try:
+        import pandas as pd
+        import pyarrow  # noqa: F401
+    except ImportError:
+        path = d / "map.csv"
+        tmp = d / ".map.csv.part"
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(cols)
+            for r in rows:
+                w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in cols])
+        os.replace(tmp, path)
+        return path
+    path, tmp = d / "map.parquet", d / ".map.parquet.part"
+    pd.DataFrame(rows, columns=cols).to_parquet(tmp, index=False)
+    os.replace(tmp, path)
+    return path
+
+
+def read_table(path):
+    """A map's table (Parquet or CSV) as a pandas DataFrame."""
+    import pandas as pd
+    path = Path(path)
+    return pd.read_parquet(path) if path.suffix == ".parquet" else pd.read_csv(path)
