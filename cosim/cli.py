@@ -306,6 +306,42 @@ def _cmd_host_env(a):
     return 0
 
 
+def _args_map(p):
+    from .studies.maps import ENGINES, EXECUTORS
+    p.add_argument("scenario", help="shipped scenario name or a .toml file (our rig, not a [system] table)")
+    p.add_argument("--grid", action="append", metavar="NAME=START:STOP:N",
+                   help="one axis: N values from START to STOP (or NAME=V1,V2,...); repeatable, row-major")
+    p.add_argument("--sample", action="append", metavar="NAME~DIST(A,B)",
+                   help="a random parameter per point: normal(mu,sigma), uniform(low,high), lognormal(mu,sigma)")
+    p.add_argument("--samples", type=int, default=None, help="samples per grid point (default 100 with --sample)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (each point: [seed, point id])")
+    p.add_argument("--engine", choices=ENGINES, default="fmu", help="fmu: FMUs + master (default); batch: the "
+                   "batched physics")
+    p.add_argument("--executor", choices=EXECUTORS, default="serial")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (process, dask LocalCluster)")
+    p.add_argument("--scheduler", default=None, metavar="tcp://HOST:8786", help="a running Dask scheduler")
+    p.add_argument("--window", default=None, help="the scenario window whose metrics fill the table (default: "
+                   "stick_slip, else on, else the first)")
+    p.add_argument("--kernel", choices=("auto", "numba", "numpy"), default="auto",
+                   help="batch engine: the friction step compiled with numba (auto: when installed)")
+    p.add_argument("--retry-failed", action="store_true", help="run the points that failed before again")
+    p.add_argument("--out", required=True, help="the map's folder (a rerun skips the points it holds)")
+    _build_dir_arg(p)
+    p.add_argument("--no-plot", action="store_true")
+
+
+def _cmd_map(a):
+    from .studies.maps import make_spec, run_map
+    spec = make_spec(a.scenario, a.grid, a.sample, a.samples, a.seed, a.engine, a.window)
+    r = run_map(spec, a.out, a.executor, a.workers, a.scheduler, a.build_dir, a.kernel, a.retry_failed,
+                plots=not a.no_plot)
+    print(f"{spec.scenario}: {r['points']} of {spec.n_points} points ({r['ran']} run now, {r['failed']} failed) "
+          f"in {r['wall_s']:.1f} s")
+    for p in [r["table"], *r["plots"]]:
+        print(f"  wrote {p}")
+    return 1 if r["failed"] else 0
+
+
 # name -> (help, declare arguments, run)
 COMMANDS = {
     "build": ("build the five FMUs with pythonfmu", _args_build, _cmd_build),
@@ -325,6 +361,8 @@ COMMANDS = {
                  _cmd_modelica),
     "host-env": ("print the environment a C/C++ host needs to run our pythonfmu FMUs", _args_host_env,
                  _cmd_host_env),
+    "map": ("stick-slip map / Monte Carlo over scenario parameters (FMUs or batched physics; serial, process "
+            "pool or Dask)", _args_map, _cmd_map),
     "recover": ("make the files of a killed run whole (CSV to its last row, MAT header) and rename them",
                 _args_recover, _cmd_recover),
 }

@@ -250,10 +250,10 @@ def point_scenario(sc, values):
 
 def _row(i, values, m=None, ok=True, message="", wall=0.0):
     m = m or {}
-    return {"id": i, **values, "onset": m.get("onset", math.nan), "severity": m.get("severity", math.nan),
-            "stick_fraction": m.get("stick_fraction", math.nan), "period": m.get("period", math.nan),
-            "stick_slip": bool(m.get("stick_slip", False)), "success": bool(ok), "message": message,
-            "wall_s": wall}
+    num = {k: float(m.get(k, math.nan)) for k in ("onset", "severity", "stick_fraction", "period")}
+    return {"id": int(i), **{k: float(v) for k, v in values.items()}, **num,
+            "stick_slip": bool(m.get("stick_slip", False)), "success": bool(ok), "message": str(message),
+            "wall_s": float(wall)}
 
 
 # ----- engines: each returns the rows of its points ------------------------------------------------------------
@@ -456,7 +456,7 @@ class Journal:
             self.f.flush()
 
     def write(self, row):
-        self.w.writerow([repr(row[c]) if isinstance(row[c], float) else row[c] for c in self.cols])
+        self.w.writerow([repr(float(row[c])) if isinstance(row[c], float) else row[c] for c in self.cols])
         self.f.flush()
 
     def close(self):
