@@ -94,7 +94,10 @@ def parse_grid(text):
             a, b, n = rest.split(":")
             if not re.fullmatch(r"\s*\d+\s*", n) or int(n) < 1:
                 raise ValueError(f"--grid {text!r}: N must be a whole number >= 1, got {n.strip()!r}")
-            values = np.linspace(float(a), float(b), int(n))
+            a, b = float(a), float(b)
+            if not (math.isfinite(a) and math.isfinite(b)):
+                raise ValueError(f"--grid {text!r}: START and STOP must be finite numbers, got {a!r}, {b!r}")
+            values = np.linspace(a, b, int(n))
         else:
             values = np.array([float(x) for x in rest.split(",")])
     except ValueError as e:

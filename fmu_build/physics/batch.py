@@ -103,6 +103,13 @@ class BatchStepper:
     def w_td(self):
         return self.Z[self.sys.iw_td]
 
+    def signals(self):
+        """Copies of w_bit, w_td [rad/s], i_td [A], tau_td, tau_fric [N m] of every run (the names of the FMUs)."""
+        s = self.sys
+        i_td = self.Z[s.ii_td].copy()
+        return {"w_bit": self.w_bit.copy(), "w_td": self.w_td.copy(), "i_td": i_td, "tau_td": self.p.k_t * i_td,
+                "tau_fric": self.tau_r.copy()}
+
     def _disc(self, h):
         d = self._cache.get(h)
         if d is None:
@@ -301,7 +308,7 @@ def simulate_batch(params, stop_time, h, windows, bit=None, friction="sampaio_we
     """Run B rigs from rest to ``stop_time`` [s] at communication step ``h`` [s] (the J1 torque command of
     ``bit`` (a :class:`TimedBatch` or None) sampled at each step, as in ``simulate``); return (BatchStats,
     the stepper). The metrics are taken at every communication point, like a run recorded every step.
-    ``trace``: a list that gets (t, w_bit copy, w_td copy) at every point (for tests; memory grows).
+    ``trace``: a list that gets (t, :meth:`BatchStepper.signals`) at every point (for tests; memory grows).
     ``kernel``: the friction step compiled with numba ("numba"), numpy ("numpy"), or numba when installed."""
     nsteps = int(round(stop_time / h))
     if not math.isclose(nsteps * h, stop_time, rel_tol=1e-9):
@@ -320,7 +327,7 @@ def simulate_batch(params, stop_time, h, windows, bit=None, friction="sampaio_we
                 st.u[U_TAU_EXT] = tau
         stats.add(t, st.w_bit)
         if trace is not None:
-            trace.append((t, st.w_bit.copy(), st.w_td.copy()))
+            trace.append((t, st.signals()))
         if k < nsteps:
             st.step(h)
     return stats, st

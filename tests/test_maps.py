@@ -1,0 +1,215 @@
+"""drillsim map (cosim/studies/maps.py) and the batched stepper (fmu_build/physics/batch.py): bad input is one
+message naming the option, the rule and the value; the batched physics agrees with the single-run stepper and,
+on a sample of map points, with the FMU path within the reference-trace tolerances; a map streams, resumes,
+records a failing point and gives the same table on every executor (serial, process pool, Dask LocalCluster,
+and a Dask scheduler and two workers started as separate processes)."""
+import json
+import math
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim.cli import main
+from cosim.studies import maps
+from fmu_build.physics.batch import BatchStepper, TimedBatch, simulate_batch
+from fmu_build.physics.controllers import TimedBitTorque
+from fmu_build.physics.params import get_params
+from fmu_build.physics.simulate import simulate
+
+BIN = Path(sys.executable).parent
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["--grid", "wref=1:2:3"], ["--grid", "unknown parameter 'wref'", "valid"]),
+    (["--grid", "w_ref=1:2:x"], ["--grid", "N must be a whole number", "'x'"]),
+    (["--grid", "w_ref=1:2"], ["--grid", "NAME=START:STOP:N", "w_ref=1:2"]),
+    (["--grid", "w_ref=1:2:0"], ["N must be a whole number >= 1", "'0'"]),
+    (["--grid", "w_ref=1,a"], ["--grid", "'w_ref=1,a'", "NAME=V1,V2"]),
+    (["--grid", "w_ref=1:inf:3"], ["--grid", "finite"]),
+    (["--grid", "w_ref=1:2:2", "--sample", "mu_brk~gauss(1,2)"], ["--sample", "unknown distribution 'gauss'"]),
+    (["--grid", "w_ref=1:2:2", "--sample", "mu_brk=normal(1,2)"], ["--sample", "NAME~DIST(A,B)"]),
+    (["--grid", "w_ref=1:2:2", "--sample", "mu_brk~normal(1,-2)"], ["--sample", "sigma must be >= 0"]),
+    (["--grid", "w_ref=1:2:2", "--sample", "mu~normal(1,2)"], ["--sample", "unknown parameter 'mu'"]),
+    (["--grid", "w_ref=1:2:2", "--samples", "3"], ["--samples 3 needs at least one --sample"]),
+    (["--grid", "w_ref=1:2:2", "--grid", "w_ref=3:4:2"], ["['w_ref'] given more than once"]),
+    (["--grid", "bit.level=0:1:2"], ["need a scenario with a timed J1 torque", "baseline", "'none'"]),
+    (["--grid", "w_ref=1:2:2", "--window", "nope"], ["--window 'nope'", "stick_slip"]),
+    (["--grid", "w_ref=1:2:2", "--executor", "serial", "--scheduler", "tcp://x:1"], ["--scheduler", "dask"]),
+    (["--grid", "w_ref=1:2:2", "--executor", "process", "--workers", "0"], ["--workers", ">= 1", "0"]),
+])
+def test_bad_input_is_one_message_and_exit_2(tmp_path, capsys, argv, words):
+    rc = main(["map", "baseline", *argv, "--engine", "batch", "--out", str(tmp_path / "m")])
+    err = capsys.readouterr().err
+    assert rc == 2, err
+    assert err.count("error:") == 1
+    for w in words:
+        assert w in err, (w, err)
+
+
+def test_batch_engine_refuses_triggered_scenarios():
+    with pytest.raises(ValueError, match="--engine batch runs J1 torque kinds 'none' and 'timed'"):
+        maps.make_spec("triggered_falling", ["w_ref=1:2:2"], engine="batch")
+
+
+def test_points_and_draws_depend_only_on_seed_and_point_id():
+    spec = maps.make_spec("baseline", ["w_ref=1:2:2", "N_f=10,20,30"], ["mu_brk~normal(0.5,0.05)"], 4, seed=7,
+                          engine="batch")
+    pts = maps.plan_points(spec)
+    assert [i for i, _ in pts] == list(range(24)) and spec.n_points == 24
+    assert pts[5][1]["w_ref"] == 1.0 and pts[5][1]["N_f"] == 20.0        # grid index 1 (row-major), sample 1
+    rng = np.random.default_rng([7, 5])
+    assert pts[5][1]["mu_brk"] == rng.normal(0.5, 0.05)
+    again = maps.make_spec("baseline", ["w_ref=1:2:2", "N_f=10,20,30"], ["mu_brk~normal(0.5,0.05)"], 4, seed=7,
+                           engine="batch")
+    assert maps.plan_points(again) == pts
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_batch_stepper_agrees_with_the_single_run_stepper(kernel):
+    """Four runs that differ in speed, normal force, friction and J1 torque window, through saturation of the
+    PI (w_ref 6 rad/s from rest) and stick/slip: the batched columns equal the single-run stepper to round-off."""
+    if kernel == "numba":
+        pytest.importorskip("numba")
+    cases = [dict(w_ref=2.0, N_f=26.0), dict(w_ref=1.0, N_f=40.0, mu_brk=0.6), dict(w_ref=6.0, N_f=10.0),
+             dict(w_ref=3.0, N_f=50.0, mu_c=0.4, v_max=14.0)]
+    ps = [get_params("paper", **c) for c in cases]
+    windows = [(4.0, 8.0, 0.29), (5.0, 9.0, 0.5), (1.0, 2.0, -0.2), (3.0, 10.0, 0.29)]
+    trace = []
+    simulate_batch(ps, 10.0, 1e-2, {"w": (0.0, 10.0)}, bit=TimedBatch(*zip(*windows)), h_max=2e-3, trace=trace,
+                   kernel=kernel)
+    wb = np.array([s["w_bit"] for _, s in trace])
+    for j, (p, (a, b, lvl)) in enumerate(zip(ps, windows)):
+        r = simulate(p, 10.0, 1e-2, bit=TimedBitTorque([(a, b)], lvl), h_max=2e-3)
+        np.testing.assert_allclose(wb[:, j], r["w_bit"], atol=1e-8, rtol=0, err_msg=f"w_bit of run {j} {cases[j]}")
+
+
+def test_batch_runs_must_share_the_linear_part():
+    with pytest.raises(ValueError, match="not per-run"):
+        BatchStepper([get_params("paper"), get_params("paper", k_string=0.3)])
+
+
+def _table(path):
+    return maps.read_table(path).drop(columns=["wall_s"]).sort_values("id").reset_index(drop=True)
+
+
+def test_map_streams_resumes_and_records_a_failing_point(tmp_path, capsys):
+    """A point whose value breaks a rule (mu_brk < 0) is a failed row with the message; the rest run. After the
+    journal is cut (a killed map: two whole rows and half a line) a rerun runs only the missing points and
+    writes the same table."""
+    out = tmp_path / "m"
+    argv = ["map", "baseline", "--grid", "mu_brk=-0.1,0.5", "--grid", "N_f=20,30", "--engine", "batch",
+            "--kernel", "numpy", "--out", str(out), "--no-plot"]
+    assert main(argv) == 1                       # exit 1: a point failed
+    first = _table(out / "map.parquet")
+    assert list(first["success"]) == [False, False, True, True]
+    assert "mu_brk must be >= 0" in first["message"][0]
+    lines = (out / "points.csv").read_text().splitlines(keepends=True)
+    assert len(lines) == 5 and lines[0].startswith("id,mu_brk,N_f,onset")
+    (out / "points.csv").write_text("".join(lines[:3]) + lines[3][:20])
+    capsys.readouterr()
+    assert main(argv) == 1
+    assert "2 of 4 points already done; running the other 2" in capsys.readouterr().out
+    again = _table(out / "map.parquet")
+    assert again.equals(first)
+    assert len((out / "points.csv").read_text().splitlines()) == 5
+
+
+def test_a_folder_holds_one_map(tmp_path):
+    spec = maps.make_spec("baseline", ["w_ref=1:2:2"], engine="batch")
+    maps._check_spec(tmp_path, spec)
+    other = maps.make_spec("baseline", ["w_ref=1:3:2"], engine="batch")
+    with pytest.raises(ValueError, match=r"holds a map with other \['axes'\]"):
+        maps._check_spec(tmp_path, other)
+
+
+@pytest.mark.slow
+def test_batch_agrees_with_the_fmu_path_within_the_reference_tolerances(fmudir):
+    """A sample of map points of bit_torque_15s (speed, normal force, friction, J1 torque level and switch-on
+    phase varied) through the FMUs and the master, and through the batched physics: the batched traces pass
+    the reference comparison (cosim/rig/reference/tolerances.toml) against the FMU traces."""
+    from cosim.core.master import run
+    from cosim.core.results import MemoryWriter
+    from cosim.rig.compare import compare
+    from cosim.rig.runner import system_for
+    sc = maps._scenario("bit_torque_15s")
+    points = [{"w_ref": 2.0, "N_f": 26.0}, {"w_ref": 1.5, "N_f": 40.0, "bit.level": 0.5},
+              {"w_ref": 3.0, "N_f": 50.0, "mu_brk": 0.55, "bit.phase": 0.3}, {"w_ref": 4.5, "N_f": 15.0}]
+    scs = [maps.point_scenario(sc, v) for v in points]
+    trace = []
+    simulate_batch([s.params for s in scs], sc.stop_time, sc.step, sc.windows,
+                   TimedBatch(*zip(*[(*s.bit_torque["windows"][0], s.bit_torque["level"]) for s in scs])),
+                   sc.friction, sc.h_max, trace=trace)
+    for j, s in enumerate(scs):
+        mem = MemoryWriter()
+        r = run(system_for(s, build_dir=fmudir), writers=[mem])
+        assert r.success, r.message
+        batch = {"time": np.array([t for t, _ in trace]), **{k: np.array([x[k][j] for _, x in trace])
+                                                             for k in trace[0][1]}}
+        bad = compare(batch, mem.data(), s.params.w_ref, s.windows)
+        assert not bad, f"point {points[j]}: " + "; ".join(map(str, bad))
+
+
+def _grid(engine):
+    return maps.make_spec("baseline", ["w_ref=1:4:3", "N_f=10:40:2"], engine=engine)
+
+
+@pytest.mark.slow
+def test_same_table_on_every_executor_and_engine(tmp_path, fmudir):
+    """Serial, a process pool of 2 and a Dask LocalCluster of 2 give the same table (wall times aside); the
+    batched physics agrees with the FMUs on every point's metrics (severity within the reference tolerance)."""
+    tables = {}
+    for engine, executor in [("fmu", "serial"), ("fmu", "process"), ("fmu", "dask"), ("batch", "serial"),
+                             ("batch", "process")]:
+        r = maps.run_map(_grid(engine), tmp_path / f"{engine}_{executor}", executor, 2, build_dir=fmudir,
+                         progress=False, plots=(executor == "serial"), log=lambda *a: None)
+        assert r["failed"] == 0
+        tables[engine, executor] = _table(r["table"])
+    for k, t in tables.items():
+        ref = tables[k[0], "serial"]
+        assert t.equals(ref), f"{k} differs from {k[0]} serial:\n{t}\n{ref}"
+    f, b = tables["fmu", "serial"], tables["batch", "serial"]
+    assert (f["stick_slip"] == b["stick_slip"]).all()
+    np.testing.assert_allclose(b["severity"], f["severity"], atol=0.02, err_msg="severity batch vs fmu")
+    np.testing.assert_allclose(b["onset"], f["onset"], atol=1e-3, err_msg="onset batch vs fmu")
+    assert (tmp_path / "fmu_serial" / "severity.png").stat().st_size > 10000
+
+
+@pytest.mark.slow
+def test_dask_scheduler_and_two_workers_as_separate_processes(tmp_path, fmudir):
+    """`dask scheduler` and two `dask worker` processes, as on a real cluster: the map through them equals
+    the serial one."""
+    pytest.importorskip("distributed")
+    from distributed import Client
+    sfile = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--scheduler-file", str(sfile), "--port", "0",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        for _ in range(300):
+            if sfile.exists() and sfile.stat().st_size:
+                break
+            time.sleep(0.1)
+        address = json.loads(sfile.read_text())["address"]
+        procs += [subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                    "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                  for _ in range(2)]
+        with Client(address, timeout="30s") as c:
+            c.wait_for_workers(2, timeout=60)
+            assert len(c.scheduler_info()["workers"]) == 2
+        r = maps.run_map(_grid("fmu"), tmp_path / "cluster", "dask", 2, scheduler=address, build_dir=fmudir,
+                         progress=False, plots=False, log=lambda *a: None)
+        s = maps.run_map(_grid("fmu"), tmp_path / "serial", "serial", build_dir=fmudir, progress=False,
+                         plots=False, log=lambda *a: None)
+        assert _table(r["table"]).equals(_table(s["table"]))
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
