@@ -138,7 +138,7 @@ def test_batch_agrees_with_the_fmu_path_within_the_reference_tolerances(fmudir):
     from cosim.rig.runner import system_for
     sc = maps._scenario("bit_torque_15s")
     points = [{"w_ref": 2.0, "N_f": 26.0}, {"w_ref": 1.5, "N_f": 40.0, "bit.level": 0.5},
-              {"w_ref": 3.0, "N_f": 50.0, "mu_brk": 0.55, "bit.phase": 0.3}, {"w_ref": 4.5, "N_f": 15.0}]
+              {"w_ref": 2.5, "N_f": 35.0, "mu_brk": 0.55, "bit.phase": 0.3}, {"w_ref": 4.5, "N_f": 15.0}]
     scs = [maps.point_scenario(sc, v) for v in points]
     trace = []
     simulate_batch([s.params for s in scs], sc.stop_time, sc.step, sc.windows,

@@ -109,9 +109,9 @@ def plot_map(d, spec, rows, sc):
 def _heat(ax, spec, z, label, cmap, key, fig):
     (nx, vx), (ny, vy) = spec.axes
     vmax = {"severity": max(1.0, float(np.nanmax(z)) if np.isfinite(z).any() else 1.0)}.get(key, 1.0)
-    m = ax.pcolormesh(_edges(vx), _edges(vy), np.ma.masked_invalid(z).T, cmap=cmap, vmin=0.0, vmax=vmax,
-                      shading="flat")
-    m.cmap.set_bad("0.75")
+    import matplotlib
+    m = ax.pcolormesh(_edges(vx), _edges(vy), np.ma.masked_invalid(z).T, vmin=0.0, vmax=vmax, shading="flat",
+                      cmap=matplotlib.colormaps[cmap].with_extremes(bad="0.75"))
     fig.colorbar(m, ax=ax, label=label)
     ax.set_xlabel(LABELS.get(nx, nx))
     ax.set_ylabel(LABELS.get(ny, ny))

@@ -291,9 +291,9 @@ def run_point_fmu(scenario, window, i, values, build_dir=None):
         return [_row(i, values, ok=False, message=f"{type(e).__name__}: {e}", wall=time.perf_counter() - t0)]
 
 
-def run_points_batch(scenario, window, items, kernel="auto"):
+def run_points_batch(scenario, window, items, kernel="auto", only=None):
     """Points [(id, values)] through the batched physics: grouped by what a batch must share, each group one
-    :func:`~fmu_build.physics.batch.simulate_batch` call."""
+    :func:`~fmu_build.physics.batch.simulate_batch` call. ``only``: the ids whose rows are returned (all)."""
     from fmu_build.physics.batch import TimedBatch, shared_key, simulate_batch
     base = _scenario(scenario)
     rows, groups = [], {}
@@ -321,17 +321,29 @@ def run_points_batch(scenario, window, items, kernel="auto"):
                                                                    "stick_slip")}}
             rows.append(_row(i, values, m, bool(finite[j]), "" if finite[j] else
                              "the state became non-finite (the run diverged)", wall))
-    return rows
+    keep = None if only is None else set(only)
+    return [r for r in rows if keep is None or r["id"] in keep]
 
 
-def _tasks(spec, todo, build_dir, workers, kernel):
-    """(function, args, [(id, values)]) per task: one point per task for the FMUs, about an equal share of the
-    points per worker (at most 576 a batch) for the batched physics."""
+BATCH_SIZE = 144     # points per batched call: fixed, so that a point's batch (and its round-off) is the same
+                     # whatever the executor and the number of workers
+
+
+def _tasks(spec, todo, build_dir, kernel):
+    """(function, args, [(id, values)]) per task: one point per task for the FMUs; for the batched physics each
+    block of BATCH_SIZE ids that has a point to do, run whole (a matrix product's round-off can depend on the
+    other columns, so a point is always batched with the same ids, also when a map is resumed)."""
     if spec.engine == "fmu":
         return [(run_point_fmu, (spec.scenario, spec.window, i, v, build_dir), [(i, v)]) for i, v in todo]
-    size = max(1, min(576, math.ceil(len(todo) / max(1, workers))))
-    chunks = [todo[k:k + size] for k in range(0, len(todo), size)]
-    return [(run_points_batch, (spec.scenario, spec.window, c, kernel), c) for c in chunks]
+    wanted = {i // BATCH_SIZE: [] for i, _ in todo}
+    for i, v in todo:
+        wanted[i // BATCH_SIZE].append((i, v))
+    blocks = {}
+    for i, v in plan_points(spec):
+        if i // BATCH_SIZE in wanted:
+            blocks.setdefault(i // BATCH_SIZE, []).append((i, v))
+    return [(run_points_batch, (spec.scenario, spec.window, blocks[b], kernel, [i for i, _ in wanted[b]]),
+             wanted[b]) for b in sorted(wanted)]
 
 
 # ----- executors: each calls ``emit(rows)`` as tasks finish ----------------------------------------------------
@@ -562,7 +574,7 @@ def _run_points(spec, d, todo, executor, workers, scheduler, build_dir, kernel, 
 
     try:
         if todo:
-            tasks = _tasks(spec, todo, build_dir, workers if executor != "serial" else 1, kernel)
+            tasks = _tasks(spec, todo, build_dir, kernel)
             EXECUTOR_FUNCTIONS[executor](tasks, emit, workers, scheduler)
     finally:
         journal.close()
