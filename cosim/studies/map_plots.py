@@ -17,23 +17,21 @@ LABELS = {"w_ref": "top-drive set-point w_ref [rad/s]", "N_f": "normal force N_f
           "mu_c": "Coulomb coefficient mu_c [1]"}
 
 
-def grid_means(spec, rows):
+def grid_means(spec, cols):
     """{"severity", "stick_fraction", "p_stick_slip", "failed"}: arrays shaped like the grid (nan where no sample
-    of a point succeeded)."""
+    of a point succeeded), from the table's columns ({name: numpy array})."""
     shape = tuple(len(v) for _, v in spec.axes)
-    acc = {k: np.zeros(spec.n_grid) for k in ("severity", "stick_fraction", "p_stick_slip", "n", "failed")}
-    for r in rows:
-        g = r["id"] // spec.samples
-        if not r["success"]:
-            acc["failed"][g] += 1
-            continue
-        acc["n"][g] += 1
-        acc["severity"][g] += r["severity"] if math.isfinite(r["severity"]) else 0.0
-        acc["stick_fraction"][g] += r["stick_fraction"]
-        acc["p_stick_slip"][g] += bool(r["stick_slip"])
-    n = np.where(acc["n"] > 0, acc["n"], np.nan)
-    return {k: (acc[k] / n).reshape(shape) for k in ("severity", "stick_fraction", "p_stick_slip")} | \
-        {"failed": acc["failed"].reshape(shape)}
+    g = np.asarray(cols["id"]) // spec.samples
+    ok = np.asarray(cols["success"], bool)
+    count = lambda w: np.bincount(g[ok], weights=w, minlength=spec.n_grid)    # noqa: E731
+    sev = np.asarray(cols["severity"], float)[ok]
+    n = count(None)
+    n = np.where(n > 0, n, np.nan)
+    out = {"severity": count(np.where(np.isfinite(sev), sev, 0.0)) / n,
+           "stick_fraction": count(np.asarray(cols["stick_fraction"], float)[ok]) / n,
+           "p_stick_slip": count(np.asarray(cols["stick_slip"], float)[ok]) / n,
+           "failed": np.bincount(g[~ok], minlength=spec.n_grid).astype(float)}
+    return {k: v.reshape(shape) for k, v in out.items()}
 
 
 def operating_point(spec, sc):
@@ -52,8 +50,8 @@ def operating_point(spec, sc):
         else:                                   # the phase of the scenario's switch-on time in its own cycle
             t_on = sc.bit_torque["windows"][0][0]
             try:
-                tb, T = _cycle(sc.params, t_on - 6.0, sc.step, sc.h_max, sc.friction)
-                out.append(((t_on - tb) / T) % 1.0)
+                tb, T = _cycle(sc.params, t_on, sc.step, sc.h_max, sc.friction)
+                out.append((t_on - tb) / T)
             except ValueError:
                 out.append(None)
     return out
@@ -67,14 +65,14 @@ def _edges(v):
     return np.r_[2 * v[0] - mid[0], mid, 2 * v[-1] - mid[-1]]
 
 
-def plot_map(d, spec, rows, sc):
+def plot_map(d, spec, cols, sc):
     """Write <d>/severity.png, stick_fraction.png (and p_stick_slip.png with samples); return the paths."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     if len(spec.axes) > 2:
         return []
-    means = grid_means(spec, rows)
+    means = grid_means(spec, cols)
     op = operating_point(spec, sc)
     kinds = [("severity", "severity (max - min) / (2 mean) [1]", "magma"),
              ("stick_fraction", "stick fraction [1]", "viridis")]

@@ -8,7 +8,8 @@ default: :func:`cosim.rig.runner.system_for` + :func:`cosim.core.master.run` int
 sink, no files) or through the batched physics (``engine="batch"``: :mod:`fmu_build.physics.batch`, B points
 per call). Parameter names: any number of :class:`~fmu_build.physics.params.RigParams` (``w_ref``, ``N_f``,
 ``mu_brk`` ...), and for a timed J1 torque ``bit.level``, ``bit.t_on``, ``bit.t_off`` and ``bit.phase`` (the
-switch-on time as a fraction of the stick-slip cycle, 0 = breakaway, found in the point's baseline run).
+switch-on time as a fraction of the stick-slip cycle in which the scenario's own switch-on falls, 0 = that
+cycle's breakaway, found in the point's baseline run; the window keeps its length).
 
 Each point's draws come from its own seed (``numpy.random.default_rng([seed, point id])``), so a point's
 values and result do not depend on the executor or the number of workers. Finished points are appended to
@@ -19,6 +20,7 @@ point. At the end the table goes to ``OUT/map.parquet`` (pyarrow) or ``OUT/map.c
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import os
@@ -193,21 +195,23 @@ def _draw(rng, dist, a):
     return float(rng.uniform(a[0], a[1]))
 
 
-def plan_points(spec: MapSpec):
-    """[(point id, {name: value})] in id order: grid index * samples + sample; the draws of point i from
-    ``default_rng([seed, i])``."""
-    out = []
-    grid = [dict(zip([n for n, _ in spec.axes], vals)) for vals in
-            np.array(np.meshgrid(*[v for _, v in spec.axes], indexing="ij")).reshape(len(spec.axes), -1).T]
-    for g, values in enumerate(grid):
+def iter_points(spec: MapSpec):
+    """(point id, {name: value}) in id order, one at a time: id = grid index * samples + sample, the grid
+    row-major over the axes; the draws of point i from ``default_rng([seed, i])``."""
+    names = [n for n, _ in spec.axes]
+    for g, vals in enumerate(itertools.product(*[v for _, v in spec.axes])):
         for s in range(spec.samples):
             i = g * spec.samples + s
-            v = {k: float(x) for k, x in values.items()}
+            v = {k: float(x) for k, x in zip(names, vals)}
             if spec.draws:
                 rng = np.random.default_rng([spec.seed, i])
                 v.update({n: _draw(rng, d, a) for n, d, a in spec.draws})
-            out.append((i, v))
-    return out
+            yield i, v
+
+
+def plan_points(spec: MapSpec):
+    """Every point of the map as a list (see :func:`iter_points`)."""
+    return list(iter_points(spec))
 
 
 @lru_cache(maxsize=8)
@@ -217,17 +221,18 @@ def _scenario(name):
 
 
 @lru_cache(maxsize=256)
-def _cycle(params: RigParams, t_from, h, h_max, friction):
-    """(first breakaway after t_from [s], period [s]) of the baseline stick-slip cycle of ``params``."""
+def _cycle(params: RigParams, t, h, h_max, friction):
+    """(breakaway [s], period [s]) of the baseline stick-slip cycle of ``params`` that contains time ``t`` [s]:
+    the last breakaway at or before t and the time to the next one."""
     from fmu_build.physics import metrics
     from fmu_build.physics.simulate import simulate
-    r = simulate(params, round((t_from + 12.0) / h) * h, h, friction=friction, h_max=h_max)
+    r = simulate(params, round((t + 12.0) / h) * h, h, friction=friction, h_max=h_max)
     b = metrics.breakaways(r["time"], r["w_bit"], params.w_ref)
-    b = b[b >= t_from]
-    if b.size < 2:
-        raise ValueError(f"bit.phase: no stick-slip cycle after {t_from:g} s in the baseline of this point "
+    before, after = b[b <= t], b[b > t]
+    if not (before.size and after.size):
+        raise ValueError(f"bit.phase: the baseline of this point has no stick-slip cycle around {t:g} s "
                          "(nothing to take a phase of)")
-    return float(b[0]), float(b[1] - b[0])
+    return float(before[-1]), float(after[0] - before[-1])
 
 
 def point_scenario(sc, values):
@@ -329,21 +334,21 @@ BATCH_SIZE = 144     # points per batched call: fixed, so that a point's batch (
                      # whatever the executor and the number of workers
 
 
-def _tasks(spec, todo, build_dir, kernel):
-    """(function, args, [(id, values)]) per task: one point per task for the FMUs; for the batched physics each
-    block of BATCH_SIZE ids that has a point to do, run whole (a matrix product's round-off can depend on the
-    other columns, so a point is always batched with the same ids, also when a map is resumed)."""
+def _tasks(spec, done, build_dir, kernel):
+    """(function, args, [(id, values)]) per task, lazily, for the points not in ``done``: one point per task for
+    the FMUs; for the batched physics each block of BATCH_SIZE ids that has a point to do, run whole (a matrix
+    product's round-off can depend on the other columns, so a point is always batched with the same ids, also
+    when a map is resumed)."""
     if spec.engine == "fmu":
-        return [(run_point_fmu, (spec.scenario, spec.window, i, v, build_dir), [(i, v)]) for i, v in todo]
-    wanted = {i // BATCH_SIZE: [] for i, _ in todo}
-    for i, v in todo:
-        wanted[i // BATCH_SIZE].append((i, v))
-    blocks = {}
-    for i, v in plan_points(spec):
-        if i // BATCH_SIZE in wanted:
-            blocks.setdefault(i // BATCH_SIZE, []).append((i, v))
-    return [(run_points_batch, (spec.scenario, spec.window, blocks[b], kernel, [i for i, _ in wanted[b]]),
-             wanted[b]) for b in sorted(wanted)]
+        for i, v in iter_points(spec):
+            if i not in done:
+                yield run_point_fmu, (spec.scenario, spec.window, i, v, build_dir), [(i, v)]
+        return
+    for _, block in itertools.groupby(iter_points(spec), key=lambda p: p[0] // BATCH_SIZE):
+        block = list(block)
+        wanted = [(i, v) for i, v in block if i not in done]
+        if wanted:
+            yield run_points_batch, (spec.scenario, spec.window, block, kernel, [i for i, _ in wanted]), wanted
 
 
 # ----- executors: each calls ``emit(rows)`` as tasks finish ----------------------------------------------------
@@ -363,13 +368,17 @@ def _process(tasks, emit, workers=1, scheduler=None):
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
-    pending, queue = {}, list(reversed(tasks))
+    pending, again, tasks = {}, [], iter(tasks)
     ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
     try:
-        while queue or pending:
-            while queue and len(pending) < 4 * workers:
-                task = queue.pop()
+        while True:
+            while len(pending) < 4 * workers:
+                task = again.pop() if again else next(tasks, None)
+                if task is None:
+                    break
                 pending[ex.submit(task[0], *task[1])] = task
+            if not pending:
+                break
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
             for f in done:
                 if f not in pending:
@@ -381,7 +390,7 @@ def _process(tasks, emit, workers=1, scheduler=None):
                     emit(_failed(task[2], f"worker process died: {e}"))     # points fail, the others go again
                     ex.shutdown(wait=False, cancel_futures=True)
                     ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
-                    queue += list(pending.values())
+                    again += list(pending.values())
                     pending.clear()
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
@@ -399,23 +408,26 @@ def _dask(tasks, emit, workers=1, scheduler=None):
         client = Client(cluster)
     try:
         slots = 4 * max(1, len(client.scheduler_info().get("workers", {})) or workers)
-        queue, points = list(reversed(tasks)), {}
+        tasks, points = iter(tasks), {}
 
         def submit():
-            fn, args, pts = queue.pop()
-            f = client.submit(fn, *args, pure=False)
-            points[f.key] = pts
+            task = next(tasks, None)
+            if task is None:
+                return None
+            f = client.submit(task[0], *task[1], pure=False)
+            points[f.key] = task[2]
             return f
 
-        ac = as_completed([submit() for _ in range(min(slots, len(queue)))])
+        ac = as_completed([f for f in (submit() for _ in range(slots)) if f is not None])
         for f in ac:
             pts = points.pop(f.key)
             try:
                 emit(f.result())
             except Exception as e:                     # a worker lost: the task's points are failed rows
                 emit(_failed(pts, f"dask task failed: {type(e).__name__}: {e}"))
-            if queue:
-                ac.add(submit())
+            nxt = submit()
+            if nxt is not None:
+                ac.add(nxt)
     finally:
         client.close()
         if cluster is not None:
@@ -442,22 +454,26 @@ def _parse_cell(col, text):
 
 
 def read_journal(path, spec):
-    """The rows of a journal (a cut last line, from a killed map, is dropped and cut off the file)."""
-    cols, rows = _columns(spec), []
+    """The rows of a journal, one at a time. A cut last line (a killed map) is cut off the file first."""
+    cols = _columns(spec)
     if not path.exists():
-        return rows
-    data = path.read_bytes()
-    if data and not data.endswith(b"\n"):
-        data = data[:data.rfind(b"\n") + 1]
-        path.write_bytes(data)
-    reader = csv.reader(data.decode("utf-8").splitlines())
-    header = next(reader, None)
-    if header is not None and header != cols:
-        raise ValueError(f"{path}: its columns {header} are not those of this map {cols}; use another --out")
-    for rec in reader:
-        if len(rec) == len(cols):
-            rows.append({c: _parse_cell(c, x) for c, x in zip(cols, rec)})
-    return rows
+        return
+    with open(path, "rb+") as f:
+        size = f.seek(0, 2)
+        if size:
+            f.seek(max(0, size - 1))
+            if f.read(1) != b"\n":
+                f.seek(0)
+                data = f.read()
+                f.truncate(data.rfind(b"\n") + 1)
+    with open(path, newline="", encoding="utf-8") as f:
+        reader = csv.reader(f)
+        header = next(reader, None)
+        if header is not None and header != cols:
+            raise ValueError(f"{path}: its columns {header} are not those of this map {cols}; use another --out")
+        for rec in reader:
+            if len(rec) == len(cols):
+                yield {c: _parse_cell(c, x) for c, x in zip(cols, rec)}
 
 
 class Journal:
@@ -544,66 +560,70 @@ def run_map(spec: MapSpec, out, executor="serial", workers=1, scheduler=None, bu
     t0 = time.perf_counter()
     with output_folder(out) as d:
         _check_spec(d, spec)
-        done = {r["id"]: r for r in read_journal(d / JOURNAL, spec) if r["success"] or not retry_failed}
-        todo = [(i, v) for i, v in plan_points(spec) if i not in done]
+        done = {r["id"] for r in read_journal(d / JOURNAL, spec) if r["success"] or not retry_failed}
         if done:
-            log(f"{d}: {len(done)} of {spec.n_points} points already done; running the other {len(todo)}")
-        ran = _run_points(spec, d, todo, executor, workers, scheduler, build_dir, kernel, progress, len(done))
-        rows = {**done, **{r["id"]: r for r in ran}}
-        table = write_table(d, spec, [rows[i] for i in sorted(rows)])
+            log(f"{d}: {len(done)} of {spec.n_points} points already done; running the other "
+                f"{spec.n_points - len(done)}")
+        ran = _run_points(spec, d, done, executor, workers, scheduler, build_dir, kernel, progress)
+        table, cols = write_table(d, spec)
         figs = []
         if plots:
             from .map_plots import plot_map
-            figs = plot_map(d, spec, [rows[i] for i in sorted(rows)], _scenario(spec.scenario))
-    failed = sum(not r["success"] for r in rows.values())
-    return {"table": table, "plots": figs, "points": len(rows), "ran": len(ran), "failed": failed,
-            "wall_s": time.perf_counter() - t0}
+            figs = plot_map(d, spec, cols, _scenario(spec.scenario))
+    return {"table": table, "plots": figs, "points": int(cols["id"].size), "ran": ran,
+            "failed": int((~cols["success"]).sum()), "wall_s": time.perf_counter() - t0}
 
 
-def _run_points(spec, d, todo, executor, workers, scheduler, build_dir, kernel, progress, n_done):
-    ran = []
+def _run_points(spec, d, done, executor, workers, scheduler, build_dir, kernel, progress):
+    """Run the points not in ``done``, each row to the journal as it arrives; returns how many ran. Nothing
+    here grows with the number of points but the set of done ids."""
+    count = [0]
     journal = Journal(d / JOURNAL, spec)
-    bar = Progress(spec.n_points, n_done) if progress else None
+    bar = Progress(spec.n_points, len(done)) if progress and len(done) < spec.n_points else None
 
     def emit(rows):
         for r in rows:
             journal.write(r)
-        ran.extend(rows)
+        count[0] += len(rows)
         if bar:
             bar(len(rows), sum(not r["success"] for r in rows))
 
     try:
-        if todo:
-            tasks = _tasks(spec, todo, build_dir, kernel)
-            EXECUTOR_FUNCTIONS[executor](tasks, emit, workers, scheduler)
+        if len(done) < spec.n_points:
+            EXECUTOR_FUNCTIONS[executor](_tasks(spec, done, build_dir, kernel), emit, workers, scheduler)
     finally:
         journal.close()
-        if bar and todo:
+        if bar:
             bar.close()
-    # the journal keeps only the columns of the table; rows without a finished run stay out of it
-    return ran
+    return count[0]
 
 
-def write_table(d, spec, rows):
-    """The map's table, sorted by point id: ``map.parquet`` when pyarrow is installed, else ``map.csv``."""
+def write_table(d, spec):
+    """The map's table from its journal (the last row of each id, sorted by id): ``map.parquet`` when pandas
+    and pyarrow are installed, else ``map.csv``. Returns (path, {column: numpy array})."""
     cols = _columns(spec)
     try:
         import pandas as pd
         import pyarrow  # noqa: F401
     except ImportError:
-        path = d / "map.csv"
-        tmp = d / ".map.csv.part"
+        rows = {r["id"]: r for r in read_journal(d / JOURNAL, spec)}
+        path, tmp = d / "map.csv", d / ".map.csv.part"
         with open(tmp, "w", newline="", encoding="utf-8") as f:
             w = csv.writer(f)
             w.writerow(cols)
-            for r in rows:
-                w.writerow([repr(r[c]) if isinstance(r[c], float) else r[c] for c in cols])
+            for i in sorted(rows):
+                w.writerow([repr(float(x)) if isinstance(x, float) else x for x in rows[i].values()])
         os.replace(tmp, path)
-        return path
+        return path, {c: np.array([rows[i][c] for i in sorted(rows)]) for c in cols}
+    df = pd.read_csv(d / JOURNAL, dtype={"message": str}, keep_default_na=False, na_values=["nan"])
+    df = df.drop_duplicates("id", keep="last").sort_values("id", kind="stable").reset_index(drop=True)
+    df["message"] = df["message"].fillna("nan")
+    for c in ("success", "stick_slip"):
+        df[c] = df[c].astype(bool)
     path, tmp = d / "map.parquet", d / ".map.parquet.part"
-    pd.DataFrame(rows, columns=cols).to_parquet(tmp, index=False)
+    df.to_parquet(tmp, index=False)
     os.replace(tmp, path)
-    return path
+    return path, {c: df[c].to_numpy() for c in cols}
 
 
 def read_table(path):
