@@ -11,6 +11,7 @@ import numpy as np
 
 __all__ = ["plot_map", "grid_means", "operating_point"]
 
+SEVERITY_SCALE = 3.0    # [1]: the colour scale of severity ends here (stick-slip is > 0.5; slow set-points reach 25)
 LABELS = {"w_ref": "top-drive set-point w_ref [rad/s]", "N_f": "normal force N_f [N]",
           "bit.level": "J1 torque level [N m]", "bit.phase": "switch-on phase [1] (0 = breakaway)",
           "bit.t_on": "switch-on time [s]", "mu_brk": "breakaway coefficient mu_brk [1]",
@@ -106,10 +107,10 @@ def plot_map(d, spec, cols, sc):
 
 def _heat(ax, spec, z, label, cmap, key, fig):
     (nx, vx), (ny, vy) = spec.axes
-    vmax = {"severity": max(1.0, float(np.nanmax(z)) if np.isfinite(z).any() else 1.0)}.get(key, 1.0)
     import matplotlib
+    vmax = SEVERITY_SCALE if key == "severity" else 1.0
     m = ax.pcolormesh(_edges(vx), _edges(vy), np.ma.masked_invalid(z).T, vmin=0.0, vmax=vmax, shading="flat",
                       cmap=matplotlib.colormaps[cmap].with_extremes(bad="0.75"))
-    fig.colorbar(m, ax=ax, label=label)
+    fig.colorbar(m, ax=ax, label=label, extend="max" if key == "severity" else "neither")
     ax.set_xlabel(LABELS.get(nx, nx))
     ax.set_ylabel(LABELS.get(ny, ny))
