@@ -6,7 +6,9 @@ workers, on the process pool and on Dask (LocalCluster), and the peak memory aga
 Each configuration runs in a fresh process (``--one NAME``) on the ``baseline`` scenario (40 s runs): a
 ``--grid`` x ``--grid`` map over w_ref = 0.5..6 rad/s and N_f = 5..60 N for the batched path, a ``--fmu-grid``
 square over the same ranges for the FMU path (points per core-second do not depend on the map's size; the
-full 24 x 24 FMU map is ``--fmu-grid 24``, about 2-3 minutes per worker). Figures printed:
+full 24 x 24 FMU map is ``--fmu-grid 24``, about 2-3 minutes per worker), and a ``--par-grid`` square (48: 2304
+points, 16 batches) for the batched path with 1 and 2 workers. Start-up (the pool, the Dask LocalCluster, the
+workers' imports) is inside each figure. Figures printed:
 
 - points/core-s = points / (wall time x workers), the figure the goals are stated in;
 - CPU-s per point: the CPU time of the process and its children (the workers) per point;
@@ -36,10 +38,11 @@ CONFIGS = {   # name -> (engine, executor, workers, grid key)
     "fmu dask 1": ("fmu", "dask", 1, "fmu"),
     "fmu dask 2": ("fmu", "dask", 2, "fmu"),
     "batch serial": ("batch", "serial", 1, "batch"),
-    "batch process 1": ("batch", "process", 1, "batch"),
-    "batch process 2": ("batch", "process", 2, "batch"),
-    "batch dask 1": ("batch", "dask", 1, "batch"),
-    "batch dask 2": ("batch", "dask", 2, "batch"),
+    "batch serial large": ("batch", "serial", 1, "par"),
+    "batch process 1": ("batch", "process", 1, "par"),
+    "batch process 2": ("batch", "process", 2, "par"),
+    "batch dask 1": ("batch", "dask", 1, "par"),
+    "batch dask 2": ("batch", "dask", 2, "par"),
     "batch numpy serial": ("batch-numpy", "serial", 1, "batch"),
     "memory fmu small": ("fmu", "serial", 1, "mem-fmu-small"),
     "memory fmu large": ("fmu", "serial", 1, "mem-fmu-large"),
@@ -48,12 +51,12 @@ CONFIGS = {   # name -> (engine, executor, workers, grid key)
 }
 
 
-def one(name, grid, fmu_grid, build_dir):
+def one(name, grid, fmu_grid, par_grid, build_dir):
     """Run one configuration in this process; print one JSON line."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     from cosim.studies.maps import make_spec, run_map
     engine, executor, workers, key = CONFIGS[name]
-    n = {"fmu": fmu_grid, "batch": grid, "mem-fmu-small": 3, "mem-fmu-large": 8, "mem-batch-small": 12,
+    n = {"fmu": fmu_grid, "batch": grid, "par": par_grid, "mem-fmu-small": 3, "mem-fmu-large": 8, "mem-batch-small": 12,
          "mem-batch-large": 48}[key]
     kernel = "numpy" if engine == "batch-numpy" else "auto"
     engine = engine.split("-")[0]
@@ -77,13 +80,14 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--grid", type=int, default=24)
     ap.add_argument("--fmu-grid", type=int, default=12)
+    ap.add_argument("--par-grid", type=int, default=48, help="the batched path's map for 1 vs 2 workers")
     ap.add_argument("--rounds", type=int, default=1)
     ap.add_argument("--only", default="", help="run the configurations whose name contains this text")
     ap.add_argument("--one", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--build-dir", default=str(ROOT / "build" / "bench_fmus"))
     a = ap.parse_args()
     if a.one:
-        return one(a.one, a.grid, a.fmu_grid, a.build_dir)
+        return one(a.one, a.grid, a.fmu_grid, a.par_grid, a.build_dir)
     from fmu_build.build import build_all
     if not (Path(a.build_dir) / "DrillingRig.fmu").exists():
         build_all(a.build_dir)
@@ -93,7 +97,8 @@ def main():
             if a.only not in name:
                 continue
             p = subprocess.run([sys.executable, __file__, "--one", name, "--grid", str(a.grid), "--fmu-grid",
-                                str(a.fmu_grid), "--build-dir", a.build_dir], capture_output=True, text=True)
+                                str(a.fmu_grid), "--par-grid", str(a.par_grid), "--build-dir", a.build_dir],
+                               capture_output=True, text=True)
             line = [x for x in p.stdout.splitlines() if x.startswith("{")]
             if not line:
                 print(f"{name}: failed\n{p.stderr[-2000:]}")
@@ -102,9 +107,10 @@ def main():
             r["per_core_s"] = r["points"] / (r["wall_s"] * r["workers"])
             if name not in best or r["per_core_s"] > best[name]["per_core_s"]:
                 best[name] = r
+            r["load"] = os.getloadavg()[0]
             print(f"{name:20s} {r['points']:5d} points ({r['failed']} failed) in {r['wall_s']:7.2f} s wall: "
                   f"{r['per_core_s']:8.2f} points/core-s, {r['cpu_s'] / r['points'] * 1e3:7.1f} ms CPU per point, "
-                  f"peak RSS {r['maxrss_mb']:.0f} MB", flush=True)
+                  f"peak RSS {r['maxrss_mb']:.0f} MB, load {r['load']:.1f}", flush=True)
     _summary(best)
 
 
