@@ -213,3 +213,22 @@ def test_dask_scheduler_and_two_workers_as_separate_processes(tmp_path, fmudir):
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
                 p.kill()
+
+
+def _ok(i):
+    return [maps._row(i, {}, {"severity": 0.0})]
+
+
+def _crash(i):
+    import os
+    os._exit(3)                                  # a worker that dies (as in a crash inside an FMU)
+
+
+def test_a_worker_that_dies_fails_its_points_and_the_map_goes_on():
+    rows = []
+    tasks = [(_ok, (1,), [(1, {})]), (_crash, (2,), [(2, {})]), (_ok, (3,), [(3, {})]), (_ok, (4,), [(4, {})])]
+    maps._process(iter(tasks), rows.extend, workers=1)
+    by_id = {r["id"]: r for r in rows}
+    assert sorted(by_id) == [1, 2, 3, 4]
+    assert not by_id[2]["success"] and "worker process died" in by_id[2]["message"]
+    assert all(by_id[i]["success"] for i in (1, 3, 4))

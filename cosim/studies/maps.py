@@ -158,8 +158,8 @@ def make_spec(scenario, grids, samples_of=(), samples=None, seed=0, engine="fmu"
         raise ValueError(f"--samples {samples} needs at least one --sample NAME~DIST(A,B): without draws every "
                          "sample of a point is the same run")
     _check_bit(sc, names, engine)
-    return MapSpec(sc.name if Path(scenario).suffix != ".toml" else str(scenario), tuple(axes), tuple(draws),
-                   samples, int(seed), engine, _window(sc, window))
+    name = sc.name if Path(scenario).suffix != ".toml" else str(Path(scenario).resolve())   # workers load it
+    return MapSpec(name, tuple(axes), tuple(draws), samples, int(seed), engine, _window(sc, window))
 
 
 def _check_bit(sc, names, engine):
@@ -364,34 +364,44 @@ def _serial(tasks, emit, workers=1, scheduler=None):
 
 def _process(tasks, emit, workers=1, scheduler=None):
     """A local process pool (fork: the workers start with this process's modules; no FMU is loaded here), at
-    most 4 tasks per worker in flight, so memory stays flat in the number of points."""
+    most 4 tasks per worker in flight, so memory stays flat in the number of points. When a worker dies (a
+    crash inside an FMU), the tasks that were in flight run again one at a time in a new pool: the one that
+    kills its worker alone is the culprit, and its points become failed rows."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
-    pending, again, tasks = {}, [], iter(tasks)
-    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+
+    def pool():
+        return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
+
+    tasks, pending, suspects, ex = iter(tasks), {}, [], pool()
     try:
         while True:
-            while len(pending) < 4 * workers:
-                task = again.pop() if again else next(tasks, None)
-                if task is None:
-                    break
-                pending[ex.submit(task[0], *task[1])] = task
+            if suspects and not pending:
+                task = suspects.pop(0)
+                pending[ex.submit(task[0], *task[1])] = (task, True)
+            while not suspects and len(pending) < 4 * workers and (task := next(tasks, None)) is not None:
+                pending[ex.submit(task[0], *task[1])] = (task, False)
             if not pending:
                 break
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            broken = []
             for f in done:
-                if f not in pending:
-                    continue
-                task = pending.pop(f)
+                task, alone = pending.pop(f)
                 try:
                     emit(f.result())
-                except BrokenProcessPool as e:         # a worker died (e.g. a crash inside an FMU): this task's
-                    emit(_failed(task[2], f"worker process died: {e}"))     # points fail, the others go again
-                    ex.shutdown(wait=False, cancel_futures=True)
-                    ex = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("fork"))
-                    again += list(pending.values())
-                    pending.clear()
+                except BrokenProcessPool as e:
+                    broken.append((task, alone, e))
+            if broken:
+                for task, alone, e in broken:
+                    if alone:
+                        emit(_failed(task[2], f"worker process died: {e}"))
+                    else:
+                        suspects.append(task)
+                suspects += [t for t, _ in pending.values()]
+                pending.clear()
+                ex.shutdown(wait=False, cancel_futures=True)
+                ex = pool()
     finally:
         ex.shutdown(wait=True, cancel_futures=True)
 
