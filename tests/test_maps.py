@@ -232,3 +232,28 @@ def test_a_worker_that_dies_fails_its_points_and_the_map_goes_on():
     assert sorted(by_id) == [1, 2, 3, 4]
     assert not by_id[2]["success"] and "worker process died" in by_id[2]["message"]
     assert all(by_id[i]["success"] for i in (1, 3, 4))
+
+
+@pytest.mark.slow
+def test_ctrl_c_keeps_the_finished_points_and_a_rerun_finishes_the_map(tmp_path):
+    """SIGINT to `drillsim map` (batched, serial): exit 130, the journal holds whole rows of the finished
+    points; the rerun runs only the others."""
+    import signal
+    out = tmp_path / "m"
+    argv = [str(BIN / "drillsim"), "map", "baseline", "--grid", "w_ref=0.5:6:24", "--grid", "N_f=5:60:12",
+            "--engine", "batch", "--out", str(out), "--no-plot"]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    journal = out / "points.csv"
+    for _ in range(600):
+        if journal.exists() and len(journal.read_text().splitlines()) > 1:
+            break
+        time.sleep(0.05)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    done = len(journal.read_text().splitlines()) - 1
+    assert 0 < done < 288 and journal.read_text().endswith("\n")
+    r = subprocess.run(argv, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert f"{done} of 288 points already done; running the other {288 - done}" in r.stdout
+    assert len(maps.read_table(out / "map.parquet")) == 288
