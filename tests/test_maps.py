@@ -27,6 +27,7 @@ BIN = Path(sys.executable).parent
 @pytest.mark.parametrize("argv, words", [
     (["--grid", "wref=1:2:3"], ["--grid", "unknown parameter 'wref'", "valid"]),
     (["--grid", "w_ref=1:2:x"], ["--grid", "N must be a whole number", "'x'"]),
+    (["--grid", "tau_bm_level=0:1:3"], ["--grid", "tau_bm_level cannot be mapped", "bit.level"]),
     (["--grid", "w_ref=1:2"], ["--grid", "NAME=START:STOP:N", "w_ref=1:2"]),
     (["--grid", "w_ref=1:2:0"], ["N must be a whole number >= 1", "'0'"]),
     (["--grid", "w_ref=1,a"], ["--grid", "'w_ref=1,a'", "NAME=V1,V2"]),

@@ -41,8 +41,13 @@ __all__ = ["MapSpec", "parse_grid", "parse_sample", "make_spec", "plan_points", 
 ENGINES = ("fmu", "batch")
 EXECUTORS = ("serial", "process", "dask")
 BIT_NAMES = ("bit.level", "bit.t_on", "bit.t_off", "bit.phase")
-RIG_NAMES = tuple(f.name for f in fields(RigParams)
-                  if isinstance(f.default, (int, float)) and not isinstance(f.default, bool) and f.name != "n")
+# RigParams that change nothing in a run are no axis: E_string and nu_string (k_string is given; Table 3's
+# geometry is a cross-check only) and tau_bm_level (the J1 torque level is the scenario's: bit.level)
+NOT_MAPPED = {"n": "the chain's size changes the model's states", "E_string": "no equation uses it (k_string is "
+              "given)", "nu_string": "no equation uses it (k_string is given)",
+              "tau_bm_level": "the J1 torque level of a map is bit.level"}
+RIG_NAMES = tuple(f.name for f in fields(RigParams) if isinstance(f.default, (int, float))
+                  and not isinstance(f.default, bool) and f.name not in NOT_MAPPED)
 DISTRIBUTIONS = {"normal": ("mu", "sigma"), "uniform": ("low", "high"), "lognormal": ("mu", "sigma")}
 RESULT_COLUMNS = ("onset", "severity", "stick_fraction", "period", "stick_slip", "success", "message", "wall_s")
 JOURNAL, SPEC_FILE = "points.csv", "map.json"
@@ -79,6 +84,8 @@ class MapSpec:
 
 
 def _check_name(name, what, value):
+    if name in NOT_MAPPED:
+        raise ValueError(f"{what} {value!r}: {name} cannot be mapped: {NOT_MAPPED[name]}")
     if name not in RIG_NAMES + BIT_NAMES:
         raise ValueError(f"{what} {value!r}: unknown parameter {name!r}; valid: {list(RIG_NAMES + BIT_NAMES)}")
 
