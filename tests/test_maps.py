@@ -104,7 +104,7 @@ def test_map_streams_resumes_and_records_a_failing_point(tmp_path, capsys):
     writes the same table."""
     out = tmp_path / "m"
     argv = ["map", "baseline", "--grid", "mu_brk=-0.1,0.5", "--grid", "N_f=20,30", "--engine", "batch",
-            "--kernel", "numpy", "--out", str(out), "--no-plot"]
+            "--out", str(out), "--no-plot"]
     assert main(argv) == 1                       # exit 1: a point failed
     first = _table(out / "map.parquet")
     assert list(first["success"]) == [False, False, True, True]
@@ -258,3 +258,16 @@ def test_ctrl_c_keeps_the_finished_points_and_a_rerun_finishes_the_map(tmp_path)
     assert r.returncode == 0, r.stderr
     assert f"{done} of 288 points already done; running the other {288 - done}" in r.stdout
     assert len(maps.read_table(out / "map.parquet")) == 288
+
+
+def test_without_pyarrow_the_table_is_csv(tmp_path, monkeypatch):
+    """The table of a map where pyarrow is not installed: map.csv, the same rows, exact floats."""
+    monkeypatch.setitem(sys.modules, "pyarrow", None)           # import pyarrow -> ImportError
+    spec = maps.make_spec("baseline", ["w_ref=1,2"], engine="batch")
+    r = maps.run_map(spec, tmp_path, progress=False, plots=False, log=lambda *a: None)
+    assert r["table"].name == "map.csv" and r["points"] == 2
+    rows = list(maps.read_journal(tmp_path / "points.csv", spec))
+    import csv
+    with open(r["table"]) as f:
+        table = list(csv.DictReader(f))
+    assert [float(t["severity"]) for t in table] == [x["severity"] for x in rows]
