@@ -4,8 +4,6 @@ on a sample of map points, with the FMU path within the reference-trace toleranc
 records a failing point and gives the same table on every executor (serial, process pool, Dask LocalCluster,
 and a Dask scheduler and two workers started as separate processes)."""
 import json
-import math
-import shutil
 import subprocess
 import sys
 import time

@@ -5,8 +5,6 @@ started at 2 rad/s", Sect. 3; N_f = 26 N, Table 2). A one-axis map is drawn as c
 blank (grey)."""
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 __all__ = ["plot_map", "grid_means", "operating_point"]

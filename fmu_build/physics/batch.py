@@ -186,7 +186,7 @@ class BatchStepper:
     def solve(self, a, g, tau_brk, tau_c, guess):
         """Solve w + g T_r(w) = a for every run; (w, T_r(w)). The vectorised form of the friction law's solve:
         Eq. 8's linear branch in closed form, the slip branch by Newton inside a bisection bracket."""
-        f, wth, c_v = self.f, self.w_th, self.c_v
+        f, wth = self.f, self.w_th
         drop = tau_brk - tau_c
         if self.law == "karnopp":
             stick = np.abs(a) <= g * tau_brk

@@ -1,16 +1,16 @@
-"""The per-run friction step of :class:`~fmu_build.physics.batch.BatchStepper` as scalar code, compiled with
-numba when it is installed (``pip install drillsim[maps]``): the same statements as ``Stepper.step`` and the
+"""The per-run part of an internal step of :class:`~fmu_build.physics.batch.BatchStepper` as scalar code,
+compiled with numba when it is installed (``pip install drillsim[maps]``): the same statements as ``Stepper.step`` and the
 friction laws' ``solve``, run over the B columns in one compiled loop. Never imported by the FMUs.
 
-``friction_step`` writes, for every run j, the step's friction-torque terms of z (``za[j]``, ``zb[j]``) and the
-new friction torque ``tr[j]`` (in place), from the bit speed ``a[j]`` at the end of the step without friction,
-the speed ``w0[j]`` at its start, and the step's responses (``gf``, ``gr``) of the run's PI mode.
+``internal_step`` does, for every run (column of z), everything of one internal step but the matrix product:
+the PI mode, the bit speed at the end of the step without friction, and the friction step, writing the step's
+friction-torque terms into z and the new friction torque into ``tr`` (in place).
 """
 from __future__ import annotations
 
 import math
 
-__all__ = ["friction_step", "internal_step", "compiled"]
+__all__ = ["internal_step", "compiled"]
 
 
 def _slip(a, g, tb, tc, f, cv, wth, guess):
@@ -53,19 +53,6 @@ def _solve(a, g, tb, tc, f, cv, wth, eth, guess, karnopp):
     if abs(w_lin) < wth:
         return w_lin, s_lin * w_lin
     return _slip(a, g, tb, tc, f, cv, wth, guess)
-
-
-def friction_step(a, w0, tr, sat, gf0, gr0, gf1, gr1, tb, tc, f, cv, wth, eth, trap, karnopp, za, zb):
-    for j in range(a.size):
-        gf, gr = (gf1, gr1) if sat[j] else (gf0, gr0)
-        w, t0 = w0[j], tr[j]
-        if trap and (w > wth[j] or w < -wth[j]):
-            w1, tr1 = _solve(a[j] - (gf - gr) * t0, gr, tb[j], tc[j], f[j], cv[j], wth[j], eth[j], w, karnopp)
-            if (w1 > wth[j] and w > 0) or (w1 < -wth[j] and w < 0):
-                za[j], zb[j], tr[j] = t0, t0 - tr1, tr1
-                continue
-        _, t1 = _solve(a[j], gf, tb[j], tc[j], f[j], cv[j], wth[j], eth[j], w, karnopp)
-        za[j], zb[j], tr[j] = t1, 0.0, t1
 
 
 def internal_step(Z, r0, r1, d0, d1, kp, w_ref, v_max, idx, tr, tb, tc, f, cv, wth, eth, trap, karnopp, sat):
