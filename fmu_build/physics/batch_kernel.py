@@ -1,6 +1,7 @@
 """The per-run part of an internal step of :class:`~fmu_build.physics.batch.BatchStepper` as scalar code,
-compiled with numba when it is installed (``pip install drillsim[maps]``): the same statements as ``Stepper.step`` and the
-friction laws' ``solve``, run over the B columns in one compiled loop. Never imported by the FMUs.
+compiled with numba when it is installed (``pip install drillsim[maps]``): the same statements as
+``Stepper.step`` and the friction laws' ``solve``, run over the B columns in one compiled loop. Never imported by
+the FMUs.
 
 ``internal_step`` does, for every run (column of z), everything of one internal step but the matrix product:
 the PI mode, the bit speed at the end of the step without friction, and the friction step, writing the step's
