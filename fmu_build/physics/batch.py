@@ -164,9 +164,9 @@ class BatchStepper:
             if self.trapezoid:
                 slip = np.abs(w0) > self.w_th
                 if slip.any():
-                    w1, tr1 = self.solve(a - (gf - gr) * tr, gr, tau_brk, tau_c, w0)
+                    w1, tr1 = self.solve(a - (gf - gr) * tr, gr, tau_brk, tau_c, w0, slip)
                     keep = slip & (((w1 > self.w_th) & (w0 > 0)) | ((w1 < -self.w_th) & (w0 < 0)))
-            _, tr_be = self.solve(a, gf, tau_brk, tau_c, w0)
+            _, tr_be = self.solve(a, gf, tau_brk, tau_c, w0, ~keep)
             if keep.any():
                 Z[ja] = np.where(keep, tr, tr_be)
                 Z[jb] = np.where(keep, tr - tr1, 0.0)
@@ -183,49 +183,63 @@ class BatchStepper:
             xn[:, sat] = M1 @ Z[:, sat]
         Z[:nx] = xn
 
-    def solve(self, a, g, tau_brk, tau_c, guess):
-        """Solve w + g T_r(w) = a for every run; (w, T_r(w)). The vectorised form of the friction law's solve:
-        Eq. 8's linear branch in closed form, the slip branch by Newton inside a bisection bracket."""
+    def solve(self, a, g, tau_brk, tau_c, guess, where=None):
+        """Solve w + g T_r(w) = a for every run (or the runs ``where`` is true: the others' values are
+        meaningless); (w, T_r(w)). The vectorised form of the friction law's solve: Eq. 8's linear branch in
+        closed form, the slip branch by Newton inside a bisection bracket."""
+        every = np.ones(a.shape, bool) if where is None else where
         f, wth = self.f, self.w_th
         drop = tau_brk - tau_c
         if self.law == "karnopp":
             stick = np.abs(a) <= g * tau_brk
-            w, T = self._slip(a, g, tau_c, drop, guess, ~stick)
+            w, T = self._slip(a, g, tau_c, drop, guess, ~stick & every)
             return np.where(stick, 0.0, w), np.where(stick, a / g, T)
         s_lin = (f * wth + tau_c + drop * self.e_th) / wth
         w_lin = a / (1 + g * s_lin)
         lin = np.abs(w_lin) < wth
-        if lin.all():
+        if (lin | ~every).all():
             return w_lin, s_lin * w_lin
-        w, T = self._slip(a, g, tau_c, drop, guess, ~lin)
+        w, T = self._slip(a, g, tau_c, drop, guess, ~lin & every)
         return np.where(lin, w_lin, w), np.where(lin, s_lin * w_lin, T)
 
     def _slip(self, a, g, tau_c, drop, guess, active):
-        f, wth, c_v = self.f, self.w_th, self.c_v
+        """Newton inside a bisection bracket on the runs in ``active``, each iteration on those not converged."""
         sgn = np.where(a > 0, 1.0, -1.0)
         aa = np.abs(a)
-        lo, hi = wth.copy(), np.maximum(aa, wth)
-        start = np.where(guess * sgn > 0, np.abs(guess), aa - g * (tau_c + f * aa))
-        w = np.minimum(np.maximum(start, lo), hi)
-        tol = 4 * _EPS * (aa + 1.0)
-        act = active.copy()
+        g = np.broadcast_to(g, a.shape)
+        w = np.minimum(np.maximum(np.where(guess * sgn > 0, np.abs(guess), aa - g * (tau_c + self.f * aa)),
+                                  self.w_th), np.maximum(aa, self.w_th))
+        k = np.flatnonzero(active)
+        wk, A, G, C, D = w[k], aa[k], g[k], tau_c[k], drop[k]
+        f, cv = self.f[k], self.c_v[k]
+        lo, hi = self.w_th[k], np.maximum(A, self.w_th[k])
+        tol = 4 * _EPS * (A + 1.0)
         for _ in range(100):
-            e = drop * np.exp(-c_v * w)
-            F = w + g * (tau_c + e + f * w) - aa
-            act &= ~(np.abs(F) <= tol)
-            if not act.any():
+            e = D * np.exp(-cv * wk)
+            F = wk + G * (C + e + f * wk) - A
+            go = ~(np.abs(F) <= tol)
+            if not go.all():                       # converged: write back, go on with the others
+                w[k[~go]] = wk[~go]
+                k, wk, A, G, C, D, f, cv, lo, hi, tol, e, F = (x[go] for x in (k, wk, A, G, C, D, f, cv, lo, hi,
+                                                                                tol, e, F))
+            if not k.size:
                 break
-            hi = np.where(act & (F > 0), w, hi)
-            lo = np.where(act & ~(F > 0), w, lo)
-            dF = 1 + g * (f - c_v * e)
+            up = F > 0
+            hi = np.where(up, wk, hi)
+            lo = np.where(up, lo, wk)
+            dF = 1 + G * (f - cv * e)
             mid = 0.5 * (lo + hi)
             with np.errstate(divide="ignore", invalid="ignore"):
-                wn = np.where(dF > 0, w - F / dF, mid)
+                wn = np.where(dF > 0, wk - F / dF, mid)
             wn = np.where((lo < wn) & (wn < hi), wn, mid)
             closed = hi - lo <= 1e-15 * np.maximum(1.0, hi)
-            w = np.where(act, wn, w)
-            act &= ~closed
-        return sgn * w, sgn * (tau_c + drop * np.exp(-c_v * w) + f * w)
+            wk = wn
+            if closed.any():
+                w[k[closed]] = wk[closed]
+                k, wk, A, G, C, D, f, cv, lo, hi, tol = (x[~closed] for x in (k, wk, A, G, C, D, f, cv, lo, hi,
+                                                                               tol))
+        w[k] = wk
+        return sgn * w, sgn * (tau_c + drop * np.exp(-self.c_v * w) + self.f * w)
 
 
 class TimedBatch:
