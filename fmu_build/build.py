@@ -161,15 +161,40 @@ def _install_adapter(fmu: Path, adapter: Path, model_identifier: str):
         names = src.namelist()
         if own not in names:
             raise RuntimeError(f"{fmu.name}: pythonfmu wrote no {own}; entries: {names}")
+        derivatives = _input_derivatives(src.read("modelDescription.xml").decode("utf-8"))
         for item in src.infolist():
             data = src.read(item.filename)
             if item.filename == own:
                 item.filename = f"binaries/linux64/{model_identifier}_pythonfmu.so"
+            elif item.filename == "modelDescription.xml" and any(slot >= 0 for _, slot, _ in derivatives):
+                # the adapter answers fmi2SetRealInputDerivatives for this FMU (its slaves' der_<input> slots)
+                data = data.replace(b'canInterpolateInputs="false"', b'canInterpolateInputs="true"')
             dst.writestr(item, data)
         dst.write(adapter, own)
+        if any(slot >= 0 for _, slot, _ in derivatives):
+            dst.writestr("resources/drillsim_input_derivatives.txt",
+                         "# Real input value reference, its derivative slot der_<input> (-1: none), name\n" +
+                         "".join(f"{vr} {slot} {name}\n" for vr, slot, name in derivatives))
         # tells the slaves which platforms' binaries carry the adapter (elsewhere they fail by raising)
         dst.writestr("resources/drillsim_status_adapter.txt", "linux64\n")
     tmp.replace(fmu)
+
+
+def _input_derivatives(model_description: str) -> list[tuple[int, int, str]]:
+    """(value reference, value reference of its derivative slot or -1, name) of every Real input; a slot is
+    the local Real ``der_<input>`` a slave declares (fmu_build.slaves.base.derivative_slot)."""
+    import xml.etree.ElementTree as ET
+    from .slaves.base import DER_PREFIX
+    svs = ET.fromstring(model_description).find("ModelVariables").findall("ScalarVariable")
+    real = {sv.get("name"): sv for sv in svs if sv.find("Real") is not None}
+    out = []
+    for name, sv in real.items():
+        if sv.get("causality") != "input":
+            continue
+        slot = real.get(DER_PREFIX + name)
+        ok = slot is not None and slot.get("causality") == "local"
+        out.append((int(sv.get("valueReference")), int(slot.get("valueReference")) if ok else -1, name))
+    return out
 
 
 def build(name: str, dest=DEFAULT_DIR, adapter="compile") -> Path:

@@ -7,7 +7,7 @@
  *
  * What: this library is binaries/linux64/<modelIdentifier>.so.  At the first fmi2Instantiate it loads
  * pythonfmu's library from beside itself (<modelIdentifier>_pythonfmu.so) and forwards every FMI call to it
- * unchanged, with three exceptions:
+ * unchanged, with these exceptions:
  *   1. a call during which the slave logged with category "logStatusError" returns fmi2Error.  That log line is
  *      how drillsim's slaves fail a call (naming the variable, the rule and the value): they do not raise,
  *      because pythonfmu 0.7's path for a Python exception corrupts the host's heap after a few calls.  Should
@@ -20,7 +20,15 @@
  *   4. fmi2Instantiate first checks that pythonfmu's library, resources/slavemodule.txt and the slave script it
  *      names exist (pythonfmu 0.7 crashes the host without them) and returns NULL with a message naming the
  *      missing file; a slave that fails to load (a syntax error, an exception at import) is an fmi2Error of
- *      this instantiation, not fmi2Fatal, and ends with a line naming the script.
+ *      this instantiation, not fmi2Fatal, and ends with a line naming the script;
+ *   5. fmi2SetRealInputDerivatives, which pythonfmu 0.7 does not support, is answered here when the FMU ships
+ *      resources/drillsim_input_derivatives.txt (written by build.py; one line per Real input: its value
+ *      reference, the value reference of its derivative slot, the local der_<input>, or -1 for none, and its
+ *      name): each order-1 derivative is forwarded as fmi2SetReal on the input's slot, all in one call. An order
+ *      other than 1, an input without a slot or a value reference that is no Real input fails the whole call
+ *      (fmi2Error, nothing set) with a message naming it. A host's own fmi2SetReal on a slot is refused (the
+ *      slots are locals: only this call sets them). Without that file the call goes to pythonfmu, which
+ *      refuses it.
  * The adapter's own messages and every forwarded message of status fmi2Error or worse go to stderr when the
  * host gives no logger.
  * Every other status, value and state passes through untouched.  pythonfmu's library is never unloaded
@@ -68,6 +76,11 @@ typedef struct {
     char **categories;
     int flagged;                 /* the slave logged a logStatusError during the current call */
     int instantiating;           /* inside pythonfmu's fmi2Instantiate: its fmi2Fatal is this instance's error */
+    char *name;                  /* the instance name (for the adapter's own messages) */
+    size_t n_der;                /* Real inputs listed in drillsim_input_derivatives.txt (0: none, or no file) */
+    fmi2ValueReference *der_in;  /* each input's value reference, */
+    long *der_slot;              /* its derivative slot's (-1: none) */
+    char **der_name;             /* and its name */
 } Adapter;
 
 static const char *FATAL_PY = "Fatal py exception encountered";
@@ -241,6 +254,58 @@ static const char *check_resources(fmi2String resources, char *script, size_t n,
     return NULL;
 }
 
+/* Read resources/drillsim_input_derivatives.txt into the instance (see the header, 5); a missing file leaves
+ * n_der 0. Returns 0 when the file is there but cannot be read whole. */
+static int load_derivatives(Adapter *a, fmi2String resources) {
+    char dir[4096], file[4096 + 40], line[600], nm[512];
+    unsigned long vr;
+    long slot;
+    size_t cap = 0;
+    FILE *f;
+    if (!resources || !resource_path(resources, dir, sizeof dir)) return 1;
+    snprintf(file, sizeof file, "%s/drillsim_input_derivatives.txt", dir);
+    f = fopen(file, "r");
+    if (!f) return 1;
+    while (fgets(line, sizeof line, f)) {
+        if (line[0] == '#' || line[0] == '\n') continue;
+        if (sscanf(line, "%lu %ld %511s", &vr, &slot, nm) != 3) { fclose(f); return 0; }
+        if (a->n_der == cap) {
+            size_t c2 = cap ? 2 * cap : 8;
+            fmi2ValueReference *v2 = (fmi2ValueReference *)realloc(a->der_in, c2 * sizeof *v2);
+            long *s2;
+            char **n2;
+            if (!v2) { fclose(f); return 0; }
+            a->der_in = v2;
+            s2 = (long *)realloc(a->der_slot, c2 * sizeof *s2);
+            if (!s2) { fclose(f); return 0; }
+            a->der_slot = s2;
+            n2 = (char **)realloc(a->der_name, c2 * sizeof *n2);
+            if (!n2) { fclose(f); return 0; }
+            a->der_name = n2;
+            cap = c2;
+        }
+        a->der_in[a->n_der] = (fmi2ValueReference)vr;
+        a->der_slot[a->n_der] = slot;
+        a->der_name[a->n_der] = strdup(nm);
+        if (!a->der_name[a->n_der]) { fclose(f); return 0; }
+        a->n_der++;
+    }
+    fclose(f);
+    return 1;
+}
+
+static void free_derivatives(Adapter *a) {
+    size_t i;
+    for (i = 0; i < a->n_der; i++) free(a->der_name[i]);
+    free(a->der_in);
+    free(a->der_slot);
+    free(a->der_name);
+    a->der_in = NULL;
+    a->der_slot = NULL;
+    a->der_name = NULL;
+    a->n_der = 0;
+}
+
 const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
 const char *fmi2GetVersion(void) { return fmi2Version; }
 
@@ -264,6 +329,16 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
     a->own.logger = adapter_logger;
     a->own.componentEnvironment = a;
     a->debug = loggingOn == fmi2True;
+    a->name = strdup(name ? name : "");
+    if (!a->name || !load_derivatives(a, resources)) {
+        emit(functions, name, fmi2Error, "logStatusError", "drillsim adapter: cannot read "
+             "resources/drillsim_input_derivatives.txt (out of memory, or a line is not '<input vr> <slot vr> "
+             "<name>')");
+        free_derivatives(a);
+        free(a->name);
+        free(a);
+        return NULL;
+    }
     a->instantiating = 1;
     a->inner = inner.fmi2Instantiate(name, type, guid, resources, &a->own, visible, fmi2True);
     a->instantiating = 0;
@@ -272,6 +347,8 @@ fmi2Component fmi2Instantiate(fmi2String name, fmi2Type type, fmi2String guid, f
         snprintf(msg, sizeof msg, "drillsim adapter: pythonfmu could not load the slave %s (the message before "
                  "says why)", script);
         emit(functions, name, fmi2Error, "logStatusError", msg);
+        free_derivatives(a);
+        free(a->name);
         free(a);
         return NULL;
     }
@@ -290,6 +367,8 @@ void fmi2FreeInstance(fmi2Component c) {
     if (!c) return;
     inner.fmi2FreeInstance(A->inner);
     free_categories(A);
+    free_derivatives(A);
+    free(A->name);
     free(A);
 }
 
@@ -335,7 +414,25 @@ fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t
 fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2String v[]) {
     DRILLSIM_CALL(inner.fmi2GetString(A->inner, vr, n, v));
 }
+/* The adapter's own refusal of a call: an fmi2Error with its message, always passed to the host. */
+static fmi2Status refuse(Adapter *a, const char *message) {
+    emit(&a->host, a->name, fmi2Error, "logStatusError", message);
+    return fmi2Error;
+}
+
 fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
+    if (c && A->n_der) {                             /* a derivative slot is set by the call below only */
+        size_t i, k;
+        for (i = 0; i < n; i++)
+            for (k = 0; k < A->n_der; k++)
+                if (A->der_slot[k] >= 0 && (fmi2ValueReference)A->der_slot[k] == vr[i]) {
+                    char msg[700];
+                    snprintf(msg, sizeof msg, "fmi2SetReal: value reference %u is der_%s, the local variable "
+                             "that holds the derivative of input %s; it is set only by "
+                             "fmi2SetRealInputDerivatives", vr[i], A->der_name[k], A->der_name[k]);
+                    return refuse(A, msg);
+                }
+    }
     DRILLSIM_CALL(inner.fmi2SetReal(A->inner, vr, n, v));
 }
 fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Integer v[]) {
@@ -368,7 +465,44 @@ fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReferenc
 }
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                        const fmi2Integer order[], const fmi2Real v[]) {
-    DRILLSIM_CALL(inner.fmi2SetRealInputDerivatives(A->inner, vr, n, order, v));
+    fmi2ValueReference small[16], *slots;
+    size_t i, k;
+    char msg[900];
+    fmi2Status st;
+    if (!c) return fmi2Error;
+    if (!A->n_der) DRILLSIM_CALL(inner.fmi2SetRealInputDerivatives(A->inner, vr, n, order, v));
+    if (n == 0) return fmi2OK;
+    if (!vr || !order || !v) return refuse(A, "fmi2SetRealInputDerivatives: a NULL array");
+    slots = n <= 16 ? small : (fmi2ValueReference *)malloc(n * sizeof *slots);
+    if (!slots) return refuse(A, "fmi2SetRealInputDerivatives: out of memory");
+    for (i = 0; i < n; i++) {
+        for (k = 0; k < A->n_der && A->der_in[k] != vr[i]; k++) {}
+        if (k == A->n_der) {
+            snprintf(msg, sizeof msg, "fmi2SetRealInputDerivatives: value reference %u is not a Real input of "
+                     "this FMU; nothing set", vr[i]);
+            break;
+        }
+        if (A->der_slot[k] < 0) {
+            snprintf(msg, sizeof msg, "fmi2SetRealInputDerivatives: input %s (value reference %u) takes no "
+                     "derivative (it has no der_%s); nothing set", A->der_name[k], vr[i], A->der_name[k]);
+            break;
+        }
+        if (order[i] != 1) {
+            snprintf(msg, sizeof msg, "fmi2SetRealInputDerivatives: order %d for input %s (value reference %u): "
+                     "this FMU takes first derivatives only (order 1); nothing set", (int)order[i],
+                     A->der_name[k], vr[i]);
+            break;
+        }
+        slots[i] = (fmi2ValueReference)A->der_slot[k];
+    }
+    if (i < n) {
+        if (slots != small) free(slots);
+        return refuse(A, msg);
+    }
+    A->flagged = 0;
+    st = finish(A, inner.fmi2SetReal(A->inner, slots, n, v));
+    if (slots != small) free(slots);
+    return st;
 }
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t n,
                                         const fmi2Integer order[], fmi2Real v[]) {

@@ -17,6 +17,14 @@ they are inside Phi. The error is first order in h through the friction term onl
 Optionally the top-drive PI speed controller (clamping anti-windup, voltage limit) is part of the linear
 system (state x_pi, the integral part [V]); its three modes (linear, +limit, -limit) each have their own
 matrices and the mode is chosen at the start of each internal step.
+
+Ramp inputs (for FMUs that take input derivatives): with ``Stepper.du`` non-zero, the inputs over a
+communication step from t_k are u(t) = u + du (t - t_k). Each internal step of h from t_j then adds the
+first-order-hold term Gamma1 du to the zero-order hold of u(t_j), with Gamma1 = int_0^h e^{A (h - s)} B s ds
+(``LinearRig.discretize_ramp``, from one augmented matrix exponential), so the linear part stays exact. A
+non-zero ``dN_f`` makes the friction's normal force N_f + dN_f (t - t_k), taken at the end of each internal step
+(like the friction torque itself). With du = 0 and dN_f = 0 (the default) the step is the held-input one,
+unchanged bit for bit.
 """
 from __future__ import annotations
 
@@ -131,6 +139,19 @@ class LinearRig:
                 np.ascontiguousarray(E[:nx, nx + N_INPUTS]), np.ascontiguousarray(E[:nx, nx + N_INPUTS + 2]))
 
 
+    def discretize_ramp(self, h, mode=0):
+        """Gamma1 = int_0^h e^{A (h - s)} B s ds [nx x inputs]: the response over h [s] to inputs ramping
+        from 0 at unit slope. From exp of [[A, B, 0], [0, 0, I], [0, 0, 0]] h, whose top right block it is."""
+        A, B = self.modes[mode]
+        nx, nu = self.nx, N_INPUTS
+        m = np.zeros((nx + 2 * nu, nx + 2 * nu))
+        m[:nx, :nx] = A
+        m[:nx, nx:nx + nu] = B
+        m[nx:nx + nu, nx + nu:] = np.eye(nu)
+        E = expm(m * h)
+        return np.ascontiguousarray(E[:nx, nx + nu:])
+
+
 class Stepper:
     """Advances the rig one communication step at a time, holding its state between calls.
 
@@ -157,8 +178,11 @@ class Stepper:
         self.x = self._xz[0]
         self.u = np.zeros(N_INPUTS)
         self.N_f = p.N_f
+        self.du = np.zeros(N_INPUTS)   # input slopes over the coming step [unit/s] (0: held inputs)
+        self.dN_f = 0.0                # slope of N_f over the coming step [N/s]
         self.tau_r = 0.0        # friction torque T_r of the last internal step [N m]
         self._cache = {}
+        self._rcache = {}       # (internal step, PI mode) -> (Gamma1, its bit-speed row)
         self._split = {}        # communication step -> (internal steps, internal step)
 
     def retune(self, **friction_params):
@@ -197,8 +221,19 @@ class Stepper:
             d = self._cache[key] = (M, M[iw].copy(), float(gf[iw]), float(gr[iw]))
         return d
 
+    def _disc_ramp(self, h, mode):
+        key = (h, mode)
+        d = self._rcache.get(key)
+        if d is None:
+            if len(self._rcache) > 64:
+                self._rcache.clear()
+            G1 = self.sys.discretize_ramp(h, mode)
+            d = self._rcache[key] = (G1, G1[self.sys.iw_bit].copy())
+        return d
+
     def step(self, H):
-        """Advance by H [s] with the inputs in ``self.u`` held constant."""
+        """Advance by H [s] with the inputs in ``self.u`` held constant (ramping at ``self.du``, N_f at
+        ``self.dN_f``, where those are non-zero)."""
         if not H > 0:
             raise ValueError(f"communication step must be > 0 s, got {H!r}")
         mh = self._split.get(H)
@@ -227,19 +262,40 @@ class Stepper:
             kp, vmax, w_ref = p.kp, p.v_max, float(self.u[U_W_REF])
             itd, ipi = sys.iw_td, sys.ix_pi
         have = None                              # the PI mode whose matrices are bound below
-        for _ in range(m):
+        ramp = bool(self.du.any())
+        ramp_nf = self.dN_f != 0.0
+        if ramp:
+            du = self.du.copy()
+            if pi:
+                du[U_V_TD] = 0.0                 # v_td is the PI's (linear mode) or +-v_max (saturated)
+            u0 = self.u
+        for j in range(m):
+            if ramp:                             # the inputs at this internal step's start
+                za[ju:] = u0 + du * (j * h)
+                if pi:
+                    w_ref = float(za[ju + U_W_REF])
+                    if have:
+                        za[ju + U_V_TD] = have * vmax
+            if ramp_nf:
+                N_f = self.N_f + self.dN_f * ((j + 1) * h)
+                tau_brk = p.mu_brk * N_f * p.r_eff
+                tau_c = p.mu_c * N_f * p.r_eff
             mode = 0
             if pi:
                 v = kp * (w_ref - float(za[itd])) + float(za[ipi])
                 mode = 1 if v > vmax else (-1 if v < -vmax else 0)
             if mode != have:
                 M, row, gfw, grw = self._disc(h, mode)
+                if ramp:
+                    G1, g1row = self._disc_ramp(h, mode)
                 have = mode
                 if mode:                         # saturated: the PI's voltage is +-v_max through v_td's column
                     za[ju + U_V_TD] = zb[ju + U_V_TD] = mode * vmax
             w0 = float(za[iw])
             za[ja] = za[jb] = 0.0
             a = float(row.dot(za))               # bit speed at the end of the step without friction
+            if ramp:
+                a += float(g1row.dot(du))
             if trap and (w0 > wth or w0 < -wth):
                 # slip at the start: first-order hold of the friction torque (trapezoidal, 2nd order), kept
                 # only if the bit is still slipping the same way at the end of the step
@@ -247,6 +303,8 @@ class Stepper:
                 if (w1 > wth and w0 > 0) or (w1 < -wth and w0 < 0):
                     za[ja], za[jb] = tr, tr - tr1    # -(gf - gr) tr - gr tr1
                     M.dot(za, out=xb)
+                    if ramp:
+                        xb += G1.dot(du)
                     tr = tr1
                     za, zb, xa, xb = zb, za, xb, xa
                     continue
@@ -254,6 +312,8 @@ class Stepper:
             _, tr = solve(a, gfw, tau_brk, tau_c, w0)
             za[ja] = tr
             M.dot(za, out=xb)
+            if ramp:
+                xb += G1.dot(du)
             za, zb, xa, xb = zb, za, xb, xa
         self._z, self._xz = [za, zb], [xa, xb]
         self.x = xa

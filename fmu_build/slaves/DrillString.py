@@ -6,9 +6,15 @@ Inputs: tau_td [N m] on the top DOF (the top-drive motor's torque), tau_bm [N m]
 torque), N_f [N]. Outputs: angles and speeds of both ends, twist, friction torque: no direct feedthrough.
 The friction stays here, with J1: its slope below w_th (~4e4 N m s/rad) would make a cut at the contact
 unstable at any practical communication step.
+
+Input derivatives (canInterpolateInputs): a master may pass the slopes of tau_td, tau_bm and N_f with
+fmi2SetRealInputDerivatives (order 1; drillsim's status adapter stores them in the locals der_tau_td,
+der_tau_bm, der_N_f). The torques then ramp over the step, integrated exactly by the linear part (first-order
+hold, ``Stepper.du``); N_f ramps too, taken at the end of each internal step like the friction torque it
+scales. With the derivatives 0 the step is the held-input one, bit for bit.
 """
 from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD
-from fmu_build.slaves.base import Var
+from fmu_build.slaves.base import Var, derivative_slot
 from fmu_build.physics.params import FRICTION_PARAMETERS, STRING_PARAMETERS
 from fmu_build.slaves.plant import PAPER, PlantSlave, kinematic_outputs, plant_parameters
 
@@ -23,6 +29,9 @@ class DrillString(PlantSlave):
         Var("N_f", "input", float(PAPER.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
         *kinematic_outputs(),
         *plant_parameters(STRING_PARAMETERS + FRICTION_PARAMETERS),
+        derivative_slot("tau_td", "N.m/s", "exact: a first-order hold of the torque"),
+        derivative_slot("tau_bm", "N.m/s", "exact: a first-order hold of the torque"),
+        derivative_slot("N_f", "N/s", "the friction takes N_f at the end of each internal step"),
     )
 
     def rig_params(self):
@@ -34,3 +43,6 @@ class DrillString(PlantSlave):
     def apply_inputs(self, st):
         st.u[U_TAU_TD] = self.tau_td
         st.u[U_TAU_EXT] = self.tau_bm
+        st.du[U_TAU_TD] = self.der_tau_td
+        st.du[U_TAU_EXT] = self.der_tau_bm
+        st.dN_f = self.der_N_f

@@ -40,7 +40,7 @@ from pythonfmu import Boolean, Fmi2Causality, Fmi2Slave, Fmi2Variability, Intege
 from pythonfmu.default_experiment import DefaultExperiment
 from pythonfmu.enums import Fmi2Initial, Fmi2Status
 
-__all__ = ["Var", "SlaveBase", "MODEL_OPTIONS", "UNITS"]
+__all__ = ["Var", "SlaveBase", "MODEL_OPTIONS", "UNITS", "DER_PREFIX", "derivative_slot"]
 
 # FMI model options our FMUs declare (passed to pythonfmu's builder)
 MODEL_OPTIONS = dict(needsExecutionTool=False, canHandleVariableCommunicationStepSize=True,
@@ -56,9 +56,27 @@ UNITS = {
     "V": dict(kg=1, m=2, s=-3, A=-1), "Ohm": dict(kg=1, m=2, s=-3, A=-2), "H": dict(kg=1, m=2, s=-2, A=-2),
     "N.m/A": dict(kg=1, m=2, s=-2, A=-1), "V.s/rad": dict(kg=1, m=2, s=-2, A=-1, rad=-1),
     "V/rad": dict(kg=1, m=2, s=-3, A=-1, rad=-1), "s/rad": dict(s=1, rad=-1),
+    # rates of inputs (the input-derivative slots der_<input>, see derivative_slot)
+    "V/s": dict(kg=1, m=2, s=-4, A=-1), "N.m/s": dict(kg=1, m=2, s=-3), "N/s": dict(kg=1, m=1, s=-3),
 }
 
-_CAUS = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter}
+_CAUS = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter,
+         "local": Fmi2Causality.local}
+
+# The prefix of an input-derivative slot: a local Real ``der_<input>`` holding the first time derivative of the
+# Real input ``<input>`` over the coming step, as the master passed it with fmi2SetRealInputDerivatives (order 1).
+# drillsim's status adapter answers that call by setting these locals (resources/drillsim_input_derivatives.txt,
+# written by build.py, maps each input to its slot); a host cannot set them with fmi2SetReal (the adapter
+# refuses). 0 unless the master passes derivatives; a master that passes 0 again gets the held-input step.
+DER_PREFIX = "der_"
+
+
+def derivative_slot(input_name, unit, what):
+    """The local variable that holds the derivative of input ``input_name`` (see DER_PREFIX)."""
+    return Var(DER_PREFIX + input_name, "local", 0.0, unit,
+               f"first time derivative of {input_name} over the step: the FMU takes {input_name}(t) = "
+               f"{input_name}_k + {DER_PREFIX}{input_name} (t - t_k) ({what}); set only by "
+               f"fmi2SetRealInputDerivatives (order 1), 0 otherwise")
 _VARI = {"fixed": Fmi2Variability.fixed, "tunable": Fmi2Variability.tunable,
          "discrete": Fmi2Variability.discrete, "continuous": Fmi2Variability.continuous}
 _TYPES = {float: Real, int: Integer, bool: Boolean, str: String}
@@ -68,7 +86,7 @@ _TYPES = {float: Real, int: Integer, bool: Boolean, str: String}
 class Var:
     """One FMU variable. ``depends``: for an output, the inputs it depends on directly (feedthrough)."""
     name: str
-    causality: str          # input | output | parameter
+    causality: str          # input | output | parameter | local (only the input-derivative slots)
     start: object           # start value (inputs, parameters); the type (float/int/bool/str) sets the FMI type
     unit: str               # key of UNITS, or "1" (dimensionless) or "" (not a quantity)
     description: str
@@ -120,7 +138,7 @@ class SlaveBase(Fmi2Slave):
                 kw["getter"] = lambda: getattr(self, method)()
             else:
                 kw["getter"] = lambda: getattr(self, method)(arg)
-        if v.causality == "output":
+        if v.causality in ("output", "local"):
             kw["initial"] = Fmi2Initial.calculated
         else:
             kw["start"] = v.start
@@ -199,7 +217,8 @@ class SlaveBase(Fmi2Slave):
             return False
 
     def _prepare_checks(self):
-        self._inputs = [n for n, v in self._spec.items() if v.causality == "input" and type(v.start) is float]
+        self._inputs = [n for n, v in self._spec.items()
+                        if v.causality in ("input", "local") and type(v.start) is float]
         self._tunables = [n for n, v in self._spec.items() if v.variability == "tunable"]
         self._tunable_vrs = {v.value_reference for v in self.vars.values() if v.name in self._tunables}
         self._fixed_vrs = {v.value_reference for v in self.vars.values()
@@ -413,6 +432,9 @@ class SlaveBase(Fmi2Slave):
     def _apply_state(self, state):
         for n, x in state["vars"].items():
             setattr(self, n, x)
+        for n, v in self._spec.items():          # a state saved without derivative slots: held inputs
+            if v.causality == "local" and n not in state["vars"]:
+                setattr(self, n, 0.0)
         if state["internal"] is not None:
             if not self._ready or self.needs_setup():
                 self.setup()
