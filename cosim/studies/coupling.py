@@ -26,19 +26,22 @@ from ..rig.layouts import COUPLING_LIMITS, LAYOUTS
 from ..rig.runner import system_for
 from ..rig.scenario import load
 
-__all__ = ["coupling_study", "STEPS", "write_limits", "METHODS", "energy_study", "component_bonds"]
+__all__ = ["coupling_study", "STEPS", "write_limits", "METHODS", "energy_study", "component_bonds",
+           "derivative_study"]
 
 STEPS = (1e-4, 2.5e-4, 5e-4, 1e-3, 2e-3, 5e-3, 1e-2)
 
 
-def _one(sc, layout, alg, h, build_dir, ref, t_end):
+def _one(sc, layout, alg, h, build_dir, ref, t_end, input_derivatives=False):
     s = system_for(sc, layout=layout, algorithm=alg, step=h, build_dir=build_dir)
     s.stop_time = t_end
+    s.input_derivatives = input_derivatives
     s.output_interval = max(1, round(1e-3 / h)) * h
     s.record = [r for r in s.record if r.endswith((".w_bit", ".w_td"))]
     mem = MemoryWriter()
     r = run(s, writers=[mem])
-    row = {"layout": layout, "algorithm": alg, "step": h, "wall_s": r.wall_s, "ok": r.success}
+    row = {"layout": layout, "algorithm": alg, "step": h, "wall_s": r.wall_s, "ok": r.success,
+           "input_derivatives": bool(input_derivatives)}
     d = mem.data()
     t = d["time"]
     w_ref = sc.params.w_ref
@@ -151,8 +154,10 @@ def energy_study(out="docs", build_dir=None, runs=ENERGY_RUNS, t_end=20.0, log=p
     table = _write_energy(rows, out / "coupling_energy.md", t_end)
     _plot_energy(rows, out / "coupling_energy.png")
     md = out / "coupling.md"
-    head = md.read_text().split("\n" + ENERGY_MARK)[0].rstrip("\n") if md.exists() else "# Coupling study"
-    md.write_text(head + "\n\n" + ENERGY_MARK + "\n" + ENERGY_DOC + "\n" + table + ENERGY_READING)
+    old = md.read_text() if md.exists() else "# Coupling study"
+    head = old.split("\n" + ENERGY_MARK)[0].split("\n" + DERIV_MARK)[0].rstrip("\n")
+    tail = old[old.index("\n" + DERIV_MARK):] if "\n" + DERIV_MARK in old else ""
+    md.write_text(head + "\n\n" + ENERGY_MARK + "\n" + ENERGY_DOC + "\n" + table + ENERGY_READING + tail)
     return rows
 
 
@@ -205,9 +210,9 @@ correction. The sum R_k, not the last dE_k: the correction's own energy appears 
 effort A did not send), and correcting by dE_k alone undoes the previous correction every other step (a
 pole at -1; it diverged at every step we tried).
 
-**Input extrapolation** (`input_derivatives = true`, already in the master): first-order derivatives through
-fmi2SetRealInputDerivatives to FMUs that declare canInterpolateInputs. Ours do not (pythonfmu 0.7 does not
-forward the call), so it was not measured on `components`.
+**Input extrapolation** (`input_derivatives = true`): first-order derivatives through
+fmi2SetRealInputDerivatives to FMUs that declare canInterpolateInputs: DCMotor and DrillString (drillsim's
+status adapter answers the call). Measured by `derivative_study`, in its own section below.
 
 **TLM** (transmission-line coupling of a split string): not built; see the reading below.
 
@@ -251,8 +256,9 @@ ENERGY_READING = r"""
   power back into the torque, a delayed derivative action on a loop that is already at its limit. The
   correction is meant for Jacobi-type coupling (both sides hold the other's value from the start of the step),
   where Benedikt et al. derived it. ecco + correction is stable but takes 0.5 ms steps.
-- **Input extrapolation** could not be measured: our FMUs do not declare canInterpolateInputs (pythonfmu 0.7
-  does not forward fmi2SetRealInputDerivatives). By the argument above it would not lift the 4.2 ms bound.
+- **Input extrapolation** (section "Input derivatives" below) does not lift the Gauss-Seidel limit: stable
+  only to 1 ms with it (2 ms without); Jacobi goes from 0.25 ms to 0.5 ms. As argued above, it cannot lift
+  the 4.2 ms bound.
 - **TLM** was not built. The limit is the speed loop, which a transmission line in the string does not touch;
   and the whole string's own wave delay is sqrt(J_rod / k_string) = sqrt(1.06e-7 kg m2 / 0.2548 N m/rad) =
   0.65 ms, so a physically exact line (delay = communication step) exists only for steps <= 0.65 ms, below
@@ -313,6 +319,88 @@ def _plot_energy(rows, path):
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+DERIV_MARK = "## Input derivatives (canInterpolateInputs)"
+
+
+def derivative_study(out="docs", build_dir=None, steps=STEPS, algorithms=("gauss-seidel", "jacobi"), t_end=20.0,
+                     log=print):
+    """``components`` at every step and algorithm with and without input derivatives (System
+    input_derivatives: the master passes first-order extrapolations to DCMotor and DrillString, the FMUs that
+    declare canInterpolateInputs); against the reference like :func:`coupling_study`. Writes its table into
+    ``out``/coupling.md (section :data:`DERIV_MARK`, the rest kept); returns the rows and the largest stable
+    step per (algorithm, derivatives)."""
+    ensure_fmus(build_dir, log)
+    sc = load("baseline")
+    ref = read_csv(REFERENCE_DIR / "baseline.csv")
+    rows = []
+    for alg in algorithms:
+        for on in (False, True):
+            for h in steps:
+                rows.append(_one(sc, "components", alg, h, build_dir, ref, t_end, input_derivatives=on))
+                log(("derivatives " if on else "held        ") + _fmt(rows[-1]))
+    limits = {}
+    for alg in algorithms:
+        for on in (False, True):
+            ok = None
+            for r in sorted((r for r in rows if r["algorithm"] == alg and r["input_derivatives"] == on),
+                            key=lambda r: r["step"]):
+                if not r["stable"]:
+                    break
+                ok = r["step"]
+            limits[(alg, on)] = ok
+    if out is not None:
+        md = Path(out) / "coupling.md"
+        old = md.read_text() if md.exists() else "# Coupling study\n"
+        head = old.split("\n" + DERIV_MARK)[0].rstrip("\n")
+        md.write_text(head + "\n\n" + DERIV_MARK + "\n" + DERIV_DOC + _deriv_table(rows, limits, t_end) +
+                      DERIV_READING)
+    return rows, limits
+
+
+def _deriv_table(rows, limits, t_end):
+    lines = [f"Baseline, components, 0-{t_end:g} s, against the reference (`derivative_study`).", "",
+             "| algorithm | input derivatives | step [s] | stable | onset error [s] | period error [1] | "
+             "peak w_bit error [rad/s] |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        d = "yes" if r["input_derivatives"] else "no"
+        if r["stable"]:
+            lines.append(f"| {r['algorithm']} | {d} | {r['step']:g} | yes | {r['onset_err']:+.2e} | "
+                         f"{r['period_err']:+.2e} | {r['w_bit_max_err']:+.3f} |")
+        else:
+            lines.append(f"| {r['algorithm']} | {d} | {r['step']:g} | **no** | | | |")
+    lines += ["", "Largest stable step (every smaller step stable too): " + "; ".join(
+        f"{alg} {'with' if on else 'without'} derivatives {h:g} s" if h is not None else
+        f"{alg} {'with' if on else 'without'} derivatives: none" for (alg, on), h in limits.items()), ""]
+    return "\n".join(lines) + "\n"
+
+
+DERIV_DOC = r"""
+Written by `derivative_study` (cosim/studies/coupling.py). With `input_derivatives = true` the master passes,
+before each step, the first-order extrapolation of each Real input from its values at the last two
+communication points (fmi2SetRealInputDerivatives, order 1) to every FMU that declares canInterpolateInputs:
+here DCMotor (v, w) and DrillString (tau_td, tau_bm, N_f). Those FMUs integrate the ramp input exactly
+(first-order hold in the matrix exponential; docs/master.md, "Capability flags"). SpeedController and
+BitTorqueController declare nothing and get held inputs as before. Steps as in the coupling study.
+
+"""
+
+DERIV_READING = r"""
+### Reading it
+
+- **Input derivatives do not move the Gauss-Seidel limit above 2 ms; they lower it to 1 ms.** They lift the
+  Jacobi limit from 0.25 ms to 0.5 ms. Where both are stable the errors are of the same size (first order in h).
+- **Why Gauss-Seidel gets worse.** In a Gauss-Seidel pass an instance after its sources already receives their
+  outputs at the end of the step, u(t_k+1), as the value at t_k; the master's extrapolation from the last two
+  such values adds their slope on top, so over the step the input runs from u(t_k+1) towards u(t_k+2): a
+  prediction one step further ahead than Jacobi's, with the gain of an extrapolator near the Nyquist
+  frequency (|1 + (1 - e^{-i w h})| up to 3) on the speed loop that already limits the step (crossover near
+  120 Hz, ~20 deg of phase margin; see "Power bonds" above). For Jacobi the extrapolation makes up part of
+  the step's delay, which helps a little.
+- **Neither reaches the 4.2 ms bound** of sampling a 120 Hz loop (above): extrapolation of sampled values
+  cannot restore what the sampling lost.
+"""
 
 
 def coupling_study(out="docs", build_dir=None, steps=STEPS, layouts=tuple(LAYOUTS),
@@ -393,7 +481,8 @@ def _write(rows, path, t_end):
           "torque path: Gauss-Seidel is stable to 2 ms, Jacobi only to 0.25 ms. Both converge to the reference "
           "as the step shrinks (first order; tests/test_fmus.py).", ""]
     old = Path(path).read_text() if Path(path).exists() else ""
-    keep = old[old.index("\n" + ENERGY_MARK):] if "\n" + ENERGY_MARK in old else ""
+    marks = [old.index("\n" + m) for m in (ENERGY_MARK, DERIV_MARK) if "\n" + m in old]
+    keep = old[min(marks):] if marks else ""
     Path(path).write_text("\n".join(lines) + keep)
 
 
