@@ -389,17 +389,22 @@ BitTorqueController declare nothing and get held inputs as before. Steps as in t
 DERIV_READING = r"""
 ### Reading it
 
-- **Input derivatives do not move the Gauss-Seidel limit above 2 ms; they lower it to 1 ms.** They lift the
-  Jacobi limit from 0.25 ms to 0.5 ms. Where both are stable the errors are of the same size (first order in h).
-- **Why Gauss-Seidel gets worse.** In a Gauss-Seidel pass an instance after its sources already receives their
-  outputs at the end of the step, u(t_k+1), as the value at t_k; the master's extrapolation from the last two
-  such values adds their slope on top, so over the step the input runs from u(t_k+1) towards u(t_k+2): a
-  prediction one step further ahead than Jacobi's, with the gain of an extrapolator near the Nyquist
-  frequency (|1 + (1 - e^{-i w h})| up to 3) on the speed loop that already limits the step (crossover near
-  120 Hz, ~20 deg of phase margin; see "Power bonds" above). For Jacobi the extrapolation makes up part of
-  the step's delay, which helps a little.
-- **Neither reaches the 4.2 ms bound** of sampling a 120 Hz loop (above): extrapolation of sampled values
-  cannot restore what the sampling lost.
+- **Input derivatives do not move the Gauss-Seidel limit above 2 ms: they lower it to 1 ms** (unstable at
+  2 ms). They lift the Jacobi limit from 0.25 ms to 0.5 ms (unstable at 1 ms). Where a step is stable both
+  ways, the onset and period errors stay of the same size (well within 1 ms and 0.1 %).
+- **Why Gauss-Seidel gets worse.** In a Gauss-Seidel pass the string, after the motors, already receives their
+  torque at the end of the step, tau(t_k+1), as its input at t_k; the master's slope from the last two such
+  values then carries the torque on towards tau(t_k+2) over the step: a prediction one step beyond what is
+  known. An extrapolator's gain rises towards the Nyquist frequency (the end-of-step value 2 u_k - u_k-1 has
+  |2 - e^{-i w h}| up to 3), and the step is limited by the top-drive speed loop (crossover near 120 Hz,
+  ~20 deg of phase margin; "Power bonds" above), which it pushes over. For Jacobi, where every input is the
+  value at t_k, the extrapolation makes up part of the step's delay and helps.
+- We also tried, with a patched `set_inputs` outside the repository, Gauss-Seidel that *interpolates* the
+  inputs whose source came earlier in the pass (value tau(t_k), slope to tau(t_k+1)) and extrapolates the
+  others: stable at 1 ms, unstable at 2, 2.5, 4 and 5 ms, so no better.
+- **Neither reaches the 4.2 ms bound** of sampling the 120 Hz loop: extrapolating sampled values cannot
+  restore what the sampling lost. The cut that keeps the speed loop inside one FMU (above) remains the way to
+  larger steps.
 """
 
 
