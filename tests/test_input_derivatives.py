@@ -226,3 +226,23 @@ def test_drillstring_ramp_torque_is_exact_with_derivatives(unpacked, h):
     # by 1e-6 to 2.4e-6 of the peak; the held-torque step matches them to 5e-12 with a constant torque)
     assert err_off > 3e-3
     assert err_on < 5e-6
+
+
+def test_components_layout_runs_with_input_derivatives(fmudir):
+    """The master passes derivatives to the motors and the string (not to the controllers) in the components
+    layout; the slots are recordable locals and follow the extrapolated slopes."""
+    from cosim.core.plan import compile_plan
+    from cosim.rig.runner import system_for
+    from cosim.rig.scenario import load
+    s = system_for(load("baseline"), layout="components", algorithm="gauss-seidel", step=1e-3, build_dir=fmudir)
+    s.stop_time, s.output_interval, s.input_derivatives = 0.5, 1e-3, True
+    s.record = ["string.w_td", "td_motor.tau", "string.der_tau_td", "td_motor.der_w"]
+    infos = s.validate()
+    assert {sl.name for sl in compile_plan(s, infos).slots if sl.deriv} == {"td_motor", "bit_motor", "string"}
+    w = MemoryWriter()
+    assert run(s, writers=[w]).success
+    tau, der = np.array(w.col("td_motor.tau")), np.array(w.col("string.der_tau_td"))
+    assert der[0] == 0.0 and np.any(der != 0.0)
+    # in Gauss-Seidel the string gets the motor's torque at t_k+1 as its input at t_k: its slope over [t_k,
+    # t_k+1] is the torque's change over the step before, (tau(t_k+1) - tau(t_k)) / h, recorded at t_k+1
+    assert der[5:] == pytest.approx(np.diff(tau)[4:] / 1e-3, rel=1e-9, abs=1e-9)

@@ -391,7 +391,8 @@ DERIV_READING = r"""
 
 - **Input derivatives do not move the Gauss-Seidel limit above 2 ms: they lower it to 1 ms** (unstable at
   2 ms). They lift the Jacobi limit from 0.25 ms to 0.5 ms (unstable at 1 ms). Where a step is stable both
-  ways, the onset and period errors stay of the same size (well within 1 ms and 0.1 %).
+  ways, Gauss-Seidel's errors grow with derivatives (at 1 ms: onset +0.61 ms vs +0.13 ms, period +5.7e-4 vs
+  -4.5e-5) and Jacobi's period error shrinks (at 0.25 ms: -1.7e-5 vs -1.6e-4; onset +0.04 ms vs -0.6 us).
 - **Why Gauss-Seidel gets worse.** In a Gauss-Seidel pass the string, after the motors, already receives their
   torque at the end of the step, tau(t_k+1), as its input at t_k; the master's slope from the last two such
   values then carries the torque on towards tau(t_k+2) over the step: a prediction one step beyond what is
