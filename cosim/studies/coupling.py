@@ -372,7 +372,7 @@ def _deriv_table(rows, limits, t_end):
             lines.append(f"| {r['algorithm']} | {d} | {r['step']:g} | **no** | | | |")
     lines += ["", "Largest stable step (every smaller step stable too): " + "; ".join(
         f"{alg} {'with' if on else 'without'} derivatives {h:g} s" if h is not None else
-        f"{alg} {'with' if on else 'without'} derivatives: none" for (alg, on), h in limits.items()), ""]
+        f"{alg} {'with' if on else 'without'} derivatives: none" for (alg, on), h in limits.items())]
     return "\n".join(lines) + "\n"
 
 
@@ -393,6 +393,10 @@ DERIV_READING = r"""
   2 ms). They lift the Jacobi limit from 0.25 ms to 0.5 ms (unstable at 1 ms). Where a step is stable both
   ways, Gauss-Seidel's errors grow with derivatives (at 1 ms: onset +0.61 ms vs +0.13 ms, period +5.7e-4 vs
   -4.5e-5) and Jacobi's period error shrinks (at 0.25 ms: -1.7e-5 vs -1.6e-4; onset +0.04 ms vs -0.6 us).
+- Between the study's steps (single runs of `_one`, the same criteria): with derivatives Gauss-Seidel is
+  stable at 1.25 ms and unstable at 1.6 ms, Jacobi stable at 0.8 ms; without them Jacobi is stable at 0.4 ms
+  and Gauss-Seidel at 2.5 ms (unstable at 4 ms, "Power bonds" above). So the limits are about 1.25-1.6 ms vs
+  2.5-4 ms for Gauss-Seidel and 0.8-1 ms vs 0.4-0.5 ms for Jacobi.
 - **Why Gauss-Seidel gets worse.** In a Gauss-Seidel pass the string, after the motors, already receives their
   torque at the end of the step, tau(t_k+1), as its input at t_k; the master's slope from the last two such
   values then carries the torque on towards tau(t_k+2) over the step: a prediction one step beyond what is
