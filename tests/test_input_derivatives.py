@@ -246,3 +246,36 @@ def test_components_layout_runs_with_input_derivatives(fmudir):
     # in Gauss-Seidel the string gets the motor's torque at t_k+1 as its input at t_k: its slope over [t_k,
     # t_k+1] is the torque's change over the step before, (tau(t_k+1) - tau(t_k)) / h, recorded at t_k+1
     assert der[5:] == pytest.approx(np.diff(tau)[4:] / 1e-3, rel=1e-9, abs=1e-9)
+
+
+def test_an_input_without_a_slot_is_refused_by_name(fmus, tmp_path):
+    """The adapter's table may list an input without a derivative slot (-1): a derivative for it fails the call
+    (nothing set) with a message naming the input. Our FMUs give every Real input a slot, so the table is
+    edited here."""
+    import zipfile
+    src, dst = fmus["DCMotor"], tmp_path / "DCMotor.fmu"
+    with zipfile.ZipFile(src) as zi, zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zo:
+        for item in zi.infolist():
+            data = zi.read(item.filename)
+            if item.filename == "resources/drillsim_input_derivatives.txt":
+                assert b"1 10 w\n" in data
+                data = data.replace(b"1 10 w\n", b"1 -1 w\n")
+            zo.writestr(item, data)
+    from fmpy.fmi2 import defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    md = read_model_description(str(dst))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    got = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, inst, status, cat, msg: got.append((status, msg.decode())))
+    cb.allocateMemory, cb.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+    f = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(dst)), modelIdentifier="DCMotor", instanceName="noslot")
+    f.freeLibrary = lambda: None
+    f.instantiate(callbacks=cb)
+    f.setupExperiment(startTime=0.0)
+    f.enterInitializationMode()
+    f.exitInitializationMode()
+    with pytest.raises(FMICallException):
+        f.setRealInputDerivatives([vr["v"], vr["w"]], [1, 1], [1.0, 2.0])
+    assert any(s == 3 and "input w (value reference 1) takes no derivative" in m for s, m in got), got
+    assert f.getReal([vr["der_v"], vr["der_w"]]) == [0.0, 0.0]        # nothing set, not even v's
+    _done(f)
