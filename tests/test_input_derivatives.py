@@ -279,3 +279,27 @@ def test_an_input_without_a_slot_is_refused_by_name(fmus, tmp_path):
     assert any(s == 3 and "input w (value reference 1) takes no derivative" in m for s, m in got), got
     assert f.getReal([vr["der_v"], vr["der_w"]]) == [0.0, 0.0]        # nothing set, not even v's
     _done(f)
+
+
+def test_stepper_normal_force_ramp_closer_to_the_fine_solution():
+    """DrillString's N_f slope (Stepper.dN_f): the friction takes N_f at the end of each internal step. A bit
+    slipping under a falling N_f, at 1 ms and 5 ms, against 10 us held steps."""
+    from fmu_build.physics.integrator import U_TAU_TD, Stepper
+    p = PAPER.with_(bm_model="ideal")
+    rate = -0.5 * p.N_f                      # N/s: to half over 1 s
+
+    def go(h, der, h_max=2e-3):
+        st = Stepper(p, h_max=h_max, td_motor=False)
+        out = []
+        for k in range(int(round(1.0 / h))):
+            st.u[U_TAU_TD] = 50.0
+            st.N_f = p.N_f + rate * k * h
+            st.dN_f = rate if der else 0.0
+            st.step(h)
+            if (k + 1) % int(round(1e-2 / h)) == 0:
+                out.append(st.x[st.sys.iw_bit])
+        return np.array(out)
+    ref = go(1e-5, False, h_max=1e-5)                  # w_bit up to 2.8e3 rad/s
+    for h in (1e-3, 5e-3):                             # held: 0.12, 0.41 rad/s; with the slope 0.0021, 0.0030
+        held, ramp = np.abs(go(h, False) - ref).max(), np.abs(go(h, True) - ref).max()
+        assert ramp < held / 20, (h, held, ramp)
