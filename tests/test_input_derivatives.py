@@ -303,3 +303,16 @@ def test_stepper_normal_force_ramp_closer_to_the_fine_solution():
     for h in (1e-3, 5e-3):                             # held: 0.12, 0.41 rad/s; with the slope 0.0021, 0.0030
         held, ramp = np.abs(go(h, False) - ref).max(), np.abs(go(h, True) - ref).max()
         assert ramp < held / 20, (h, held, ramp)
+
+
+def test_a_non_finite_derivative_fails_the_step_by_name(unpacked):
+    """(The message: "nan: at t = 0.0 s: der_v must be finite, got nan".)"""
+    f, vr = _start(unpacked, "DCMotor", inst="nan")
+    f.setRealInputDerivatives([vr["v"]], [1], [float("nan")])
+    with pytest.raises(FMICallException) as e:
+        f.doStep(0.0, 1e-3)
+    assert "error" in str(e.value)
+    f.setRealInputDerivatives([vr["v"]], [1], [0.0])    # the instance kept its state and goes on
+    f.doStep(0.0, 1e-3)
+    assert f.getReal([vr["i"]]) == [0.0]
+    _done(f)
