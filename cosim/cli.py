@@ -208,11 +208,12 @@ def _args_validate(p):
     p.add_argument("--out", default="out/validate")
     _build_dir_arg(p)
     _layout_arg(p, "rig")
+    p.add_argument("--step", type=_seconds, default=None, help="communication step [s] (default: the scenarios')")
 
 
 def _cmd_validate(a):
     from .studies.validate import validate_all
-    rep = validate_all(a.out, a.build_dir, a.scenarios or None, a.layout)
+    rep = validate_all(a.out, a.build_dir, a.scenarios or None, a.layout, step=a.step)
     bad = {k: v for k, v in rep.items() if v}
     print(f"{len(rep) - len(bad)}/{len(rep)} scenarios match their reference traces")
     return 1 if bad else 0

@@ -241,3 +241,13 @@ def test_flags_of_an_ssp_run_apply_or_are_refused(tmp_path, fmudir):
     r = drillsim("run", ".", "--out", "../x", "--no-plot", cwd=unpacked, fmudir=fmudir)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "x" / "unpacked.csv").exists() and not (tmp_path / "x.csv").exists()
+
+
+@pytest.mark.slow
+def test_validate_another_layout_reports_failures_not_an_error(tmp_path, fmudir):
+    """The components layout names the top-drive torque and current otherwise (string.tau_td, td_motor.i): it is
+    compared on them, and its co-simulation error at 1 ms shows as failures (exit 1), not as an internal error."""
+    r = drillsim("validate", "baseline", "--layout", "components", "--step", "0.001", "--out", "v", cwd=tmp_path,
+                 fmudir=fmudir)
+    assert r.returncode == 1 and "internal error" not in r.stderr, r.stderr
+    assert "baseline: i_td: pointwise before onset" in r.stdout and "0/1 scenarios match" in r.stdout

@@ -91,9 +91,13 @@ def _components(sc, build_dir):
     inst["td_motor"] = Component("td_motor", fmu_path("DCMotor", build_dir), 1, _motor(p))
     inst["string"] = Component("string", fmu_path("DrillString", build_dir), 1, _common(sc))
     inst["pi"] = Component("pi", fmu_path("SpeedController", build_dir), 1, _pi(p))
-    record = ["td_motor.tau", "td_motor.i"] + ([] if ideal else ["bit_motor.tau", "bit_motor.i"])
+    record = ["string.tau_td", "td_motor.i"] + ([] if ideal else ["bit_motor.tau", "bit_motor.i"])
     return Parts(inst, conns, [Signal("pi.u_s", "constant", {"value": p.w_ref})], "string", record)
 
+
+# per layout: a reference-trace signal -> the result column that holds it, where the names differ (the rig's
+# own names are the reference's)
+REFERENCE_NAMES = {"components": {"tau_td": "string.tau_td", "i_td": "td_motor.i"}}
 
 LAYOUTS = {
     "rig": Layout("DrillingRig with the speed loop inside + BitTorqueController",

@@ -10,6 +10,7 @@ from ..core.master import run
 from ..core.results import CsvWriter, MemoryWriter, read_csv
 from ..rig.compare import REFERENCE_DIR, compare
 from ..rig.fmus import ensure_fmus
+from ..rig.layouts import REFERENCE_NAMES, stability_warning
 from ..rig.runner import system_for
 from ..rig.scenario import load
 from .reference_traces import reference_scenarios
@@ -17,20 +18,26 @@ from .reference_traces import reference_scenarios
 __all__ = ["validate_all"]
 
 
-def validate_all(out="out/validate", build_dir=None, names=None, layout="rig", log=print):
-    """Return {scenario: [failure strings]} (empty lists when everything passes)."""
+def validate_all(out="out/validate", build_dir=None, names=None, layout="rig", log=print, step=None):
+    """Return {scenario: [failure strings]} (empty lists when everything passes). ``step`` [s] replaces the
+    scenarios' (a layout the coupling study found unstable at the scenario's step is said so first)."""
     ensure_fmus(build_dir, log)
     out = Path(out)
     report = {}
     for name in names or reference_scenarios():
         sc = load(name)
-        system = system_for(sc, layout=layout, build_dir=build_dir)
+        system = system_for(sc, layout=layout, build_dir=build_dir, step=step)
+        warning = stability_warning(layout or sc.layout, system.algorithm, system.step)
+        if warning:
+            log(f"{name:28s} warning: {warning}")
         mem = MemoryWriter()
         r = run(system, writers=[CsvWriter(out / f"{name}.csv"), mem])
         if not r.success:
             report[name] = [f"run failed: {r.message}"]
         else:
-            report[name] = [str(f) for f in compare(mem.data(), read_csv(REFERENCE_DIR / f"{name}.csv"),
+            data = mem.data()
+            data.update({ref: data[col] for ref, col in REFERENCE_NAMES.get(layout, {}).items() if col in data})
+            report[name] = [str(f) for f in compare(data, read_csv(REFERENCE_DIR / f"{name}.csv"),
                                                    w_ref=sc.params.w_ref, windows=sc.windows)]
         log(f"{name:28s} {'ok' if not report[name] else 'FAILED'}  ({r.wall_s:.2f} s wall, "
             f"{(system.stop_time - system.start_time) / r.wall_s:.0f}x real time)")
