@@ -240,10 +240,16 @@ def _args_coupling(p):
     _build_dir_arg(p)
     p.add_argument("--energy", action="store_true",
                    help="instead: the energy-based methods (power bonds, ecco, energy correction) on components")
+    p.add_argument("--derivatives", action="store_true",
+                   help="instead: components with and without input derivatives (canInterpolateInputs)")
 
 
 def _cmd_coupling(a):
-    from .studies.coupling import coupling_study, energy_study
+    from .studies.coupling import coupling_study, derivative_study, energy_study
+    if a.derivatives:
+        derivative_study(a.out, a.build_dir)
+        print(f"wrote the input-derivative section of {a.out}/coupling.md")
+        return 0
     if a.energy:
         energy_study(a.out, a.build_dir)
         print(f"wrote {a.out}/coupling_energy.md and {a.out}/coupling_energy.png")
