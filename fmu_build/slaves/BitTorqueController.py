@@ -8,10 +8,15 @@ against the bit's acceleration), and holds for ``hold`` seconds.
 Outputs: tau [N m] the torque command (for an ideal torque source), v [V] the voltage that gives it with the
 DC J1 motor at the set-point speed (R tau / k_t + k_e w_ref when on, 0 V when off), active. The triggered
 form reads the inputs at the communication point: outputs depend directly on w_bit and w_td.
+Sensing (fmu_build/physics/sensing.py): the trigger sees w_bit through a sensor taking a sample every
+``sensor_period`` s (0: every point), adding Gaussian noise ``sensor_sigma`` (seeded by ``sensor_seed``, so runs
+repeat exactly), rounding to ``sensor_quantum`` and delivering it ``sensor_delay`` s later; ``w_bit_meas`` is
+what the trigger saw. The defaults are ideal sensing.
 Sign: positive torque accelerates the bit (the paper's "-0.29 N m" is +0.29 N m here; docs/conventions.md).
 """
 from fmu_build.physics.controllers import TimedBitTorque, TriggeredBitTorque
 from fmu_build.physics.params import PARAMETER_SETS
+from fmu_build.physics.sensing import Sensor
 from fmu_build.slaves.base import SlaveBase, Var
 
 PAPER = PARAMETER_SETS["paper"]
@@ -27,6 +32,8 @@ class BitTorqueController(SlaveBase):
           extra={"getter": "out_tau"}),
         Var("v", "output", 0.0, "V", "J1 DC motor voltage for the command", depends=_DEP, extra={"getter": "out_v"}),
         Var("active", "output", False, "", "true while the torque is on", depends=_DEP, extra={"getter": "out_active"}),
+        Var("w_bit_meas", "output", 0.0, "rad/s", "the bit speed as the trigger sees it (after the sensor)",
+          depends=("w_bit",), extra={"getter": "out_w_bit_meas"}),
         Var("mode", "parameter", "timed", "", "'timed' (window t_on..t_off) or 'triggered' (speed crossing)",
           rule=("in", ("timed", "triggered"))),
         Var("level", "parameter", float(PAPER.tau_bm_level), "N.m", "torque magnitude; sign as in the docs",
@@ -42,6 +49,15 @@ class BitTorqueController(SlaveBase):
         Var("k_t", "parameter", float(PAPER.k_t), "N.m/A", "J1 motor torque constant (for v)", rule=("gt", 0)),
         Var("k_e", "parameter", float(PAPER.k_e), "V.s/rad", "J1 motor back-EMF constant (for v)", rule=("gt", 0)),
         Var("w_ref", "parameter", float(PAPER.w_ref), "rad/s", "set-point speed the voltage is computed for"),
+        Var("sensor_period", "parameter", 0.0, "s", "sensor: time between samples of w_bit (0: every step)",
+          rule=("ge", 0)),
+        Var("sensor_sigma", "parameter", 0.0, "rad/s", "sensor: standard deviation of the Gaussian noise",
+          rule=("ge", 0)),
+        Var("sensor_quantum", "parameter", 0.0, "rad/s", "sensor: quantization step (0: none)", rule=("ge", 0)),
+        Var("sensor_delay", "parameter", 0.0, "s", "sensor: transport delay from sample to trigger",
+          rule=("ge", 0)),
+        Var("sensor_seed", "parameter", 0, "1", "sensor: seed of the noise (same seed, same run)",
+          rule=("int_ge", 0)),
     )
 
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
@@ -51,6 +67,8 @@ class BitTorqueController(SlaveBase):
         if not hasattr(self, "_t"):
             self._t = 0.0
         self._peeked = None
+        self.sensor = Sensor(self.sensor_period, self.sensor_sigma, self.sensor_quantum, self.sensor_delay,
+                             int(self.sensor_seed))
         self._build()
 
     def _build(self):
@@ -80,8 +98,11 @@ class BitTorqueController(SlaveBase):
         tau = self._peeked                        # one evaluation per communication point and input set
         if tau is None:
             self._sync()
-            tau = self._peeked = self.ctrl.peek(self._t, self.w_bit, self.w_td)
+            tau = self._peeked = self.ctrl.peek(self._t, self.sensor.peek(self._t, self.w_bit), self.w_td)
         return tau
+
+    def out_w_bit_meas(self):
+        return self.sensor.peek(self._t, self.w_bit) if self._ready else 0.0
 
     def out_v(self):
         tau = self.out_tau()
@@ -92,17 +113,19 @@ class BitTorqueController(SlaveBase):
 
     def step(self, t, h):
         self._sync()
-        self.ctrl.commit(t, self.w_bit, self.w_td)
+        self.ctrl.commit(t, self.sensor.commit(t, self.w_bit), self.w_td)
         self._t = t + h
         self._peeked = None
 
     def internal_state(self):
         c = self.ctrl
-        return {"t": self._t, "t_on": getattr(c, "t_on", None), "prev": getattr(c, "_prev", None)}
+        return {"t": self._t, "t_on": getattr(c, "t_on", None), "prev": getattr(c, "_prev", None),
+                "sensor": self.sensor.get_state()}
 
     def set_internal_state(self, s):
         self._t = s["t"]
         self._peeked = None
         self._build()
+        self.sensor.set_state(s["sensor"])
         if self.mode == "triggered":
             self.ctrl.t_on, self.ctrl._prev = s["t_on"], s["prev"]
