@@ -2,6 +2,8 @@
 
 - ``rig``: DrillingRig (the top drive's speed loop inside) + BitTorqueController.
 - ``rig_pi``: DrillingRig (speed_loop false) + SpeedController + BitTorqueController.
+- ``rig_td``: DrillingRig (speed_loop false) + TopDriveController (the scenario's ``[top_drive]``, issue 13) +
+  BitTorqueController.
 - ``components``: DrillString + DCMotor (top drive) + DCMotor (J1 motor) + SpeedController +
   BitTorqueController: the motor/shaft cut of the Modelica Standard Library's rotational examples (one side
   outputs speed, the other returns torque, so every connection is output -> input).
@@ -101,7 +103,22 @@ LAYOUTS = {
     "rig_pi": Layout("DrillingRig + SpeedController (sampled PI outside) + BitTorqueController",
                      lambda sc, d: _rig(sc, d, speed_loop=False)),
     "components": Layout("DrillString + 2 DCMotor + SpeedController + BitTorqueController", _components),
+    "rig_td": Layout("DrillingRig + TopDriveController (the scenario's [top_drive]) + BitTorqueController",
+                     lambda sc, d: _rig_td(sc, d)),
 }
+
+
+def _rig_td(sc, build_dir):
+    from .strategies import top_drive_parts
+    parts = _rig(sc, build_dir, speed_loop=False)
+    del parts.instances["pi"]
+    inst, conns, sigs = top_drive_parts(sc, build_dir)
+    parts.instances["td"] = inst
+    parts.connections = [c for c in parts.connections if "pi" not in (c.src.split(".")[0], c.dst.split(".")[0])] \
+        + conns
+    parts.signals = [s for s in parts.signals if s.dst.split(".")[0] != "pi"] + sigs
+    parts.record += ["td.tau_cmd", "td.w_cmd", "td.v"]
+    return parts
 
 
 def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=None, step_multiples=None) -> System:
@@ -118,7 +135,10 @@ def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=N
     bit = {"R_arm": p.R_arm, "k_t": p.k_t, "k_e": p.k_e, "w_ref": p.w_ref, **sc.bit_kind.fmu_parameters(b, sc.stop_time)}
     parts.instances["bit"] = Component("bit", fmu_path("BitTorqueController", build_dir), 1, bit)
     if bit["mode"] == "triggered":              # the timed form measures nothing: no connections to feed it
-        parts.connections += [Connection(f"{plant}.w_bit", "bit.w_bit"), Connection(f"{plant}.w_td", "bit.w_td")]
+        from .strategies import observer_source
+        parts.connections += [Connection(observer_source(parts, sc, build_dir), "bit.w_bit"),
+                              Connection(f"{plant}.w_td", "bit.w_td")]
+        parts.record.append("bit.w_bit_meas")
     parts.signals.append(Signal(f"{plant}.N_f", "constant", {"value": p.N_f}))
     for n, m in (step_multiples or {}).items():
         if n not in parts.instances:

@@ -19,7 +19,9 @@ level (``fmu_build.physics.simulate``), through the reference solver, and throug
     kind = "timed"
     windows = [[15.0, 30.0]]           # timed: [t_on, t_off) pairs [s]
     level = 0.29                       # [N m], positive accelerates the bit (docs/conventions.md)
-    # triggered: t_arm [s], hold [s], level [N m], direction = "falling" | "rising", threshold [rad/s]
+    # triggered: t_arm [s], hold [s], level [N m], direction = "falling" | "rising", threshold [rad/s],
+    # sensing (cosim.rig.strategies): sensor = preset, sensor_seed, sensor_period ..., input = "estimate"
+    [top_drive]                        # layout "rig_td": kind, impedance, f_s, t_on, gains (cosim.rig.strategies)
     [windows]                          # named metric windows [t0, t1] [s]
     stick_slip = [12.0, 40.0]
     [system]                           # instead of a layout: any FMUs wired by hand (cosim.core.system)
@@ -39,6 +41,7 @@ from fmu_build.physics.params import PARAMETER_SETS, ParameterError, RigParams, 
 from ..core.schema import Key, check_table, non_negative, one_of, positive
 from ..core.system import ALGORITHMS, is_whole_multiple
 from .layouts import LAYOUTS
+from .strategies import SENSING_KEYS, TOP_DRIVE_KEYS, sensor_fmu_parameters, triggered_controller
 
 __all__ = ["Scenario", "ScenarioError", "load", "parse", "list_scenarios", "scenario_path", "BIT_TORQUE_KINDS",
            "SCENARIO_DIR"]
@@ -87,10 +90,10 @@ BIT_TORQUE_KINDS = {
     "triggered": BitTorqueKind(
         {"kind": Key("string"), "t_arm": Key("number", rule=non_negative), "hold": Key("number", rule=positive),
          "level": Key("number"), "direction": Key("string", "falling", one_of(("falling", "rising"))),
-         "threshold": Key("number", 0.0, non_negative)},
-        lambda b: BIT_CONTROLLERS["triggered"](b["t_arm"], b["hold"], b["level"], b["direction"], b["threshold"]),
+         "threshold": Key("number", 0.0, non_negative), **SENSING_KEYS},
+        triggered_controller,
         lambda b, stop: {"mode": "triggered", **{k: b[k] for k in ("t_arm", "hold", "level", "direction",
-                                                                     "threshold")}}),
+                                                                     "threshold")}, **sensor_fmu_parameters(b)}),
 }
 
 
@@ -111,6 +114,7 @@ class Scenario:
     layout: str = "rig"           # how the master cuts it into FMUs (a key of LAYOUTS)
     algorithm: str = "gauss-seidel"
     system: dict | None = None    # an explicit [system] table (any FMUs); overrides layout
+    top_drive: dict | None = None  # a [top_drive] table (cosim.rig.strategies): the top-drive controller
 
     @property
     def bit_kind(self) -> BitTorqueKind:
@@ -146,6 +150,7 @@ SCENARIO_SPEC = {
     "layout": Key("string", "rig", one_of(LAYOUTS)),
     "algorithm": Key("string", "gauss-seidel", one_of(ALGORITHMS)),
     "system": Key("table", None),
+    "top_drive": Key("table", None),
 }
 
 
@@ -168,12 +173,16 @@ def parse(data: dict, source="<scenario>") -> Scenario:
             problems.append(str(e))
     bit = _parse_bit_torque(v.get("bit_torque", {}), problems)
     windows = _parse_windows(v.get("windows", {}), stop, problems)
+    top = None if v.get("top_drive") is None else check_table(TOP_DRIVE_KEYS, v["top_drive"], "[top_drive]", problems)
+    if top is not None and v.get("layout") != "rig_td":
+        problems.append(f"[top_drive] needs layout = 'rig_td' (the DrillingRig without its own speed loop), "
+                        f"got layout {v.get('layout')!r}")
     if problems:
         raise ScenarioError(source, problems)
     return Scenario(name=v["name"], title=v["title"] or v["name"], stop_time=stop, step=step, output_interval=oi,
                     params=params, friction=v["friction"], paper=v["paper"], bit_torque=bit, windows=windows,
                     h_max=v["h_max"], source=str(source), layout=v["layout"], algorithm=v["algorithm"],
-                    system=v["system"])
+                    system=v["system"], top_drive=top)
 
 
 def _parse_bit_torque(bit, problems):

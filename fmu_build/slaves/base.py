@@ -56,6 +56,7 @@ UNITS = {
     "V": dict(kg=1, m=2, s=-3, A=-1), "Ohm": dict(kg=1, m=2, s=-3, A=-2), "H": dict(kg=1, m=2, s=-2, A=-2),
     "N.m/A": dict(kg=1, m=2, s=-2, A=-1), "V.s/rad": dict(kg=1, m=2, s=-2, A=-1, rad=-1),
     "V/rad": dict(kg=1, m=2, s=-3, A=-1, rad=-1), "s/rad": dict(s=1, rad=-1),
+    "Hz": dict(s=-1), "rad/(N.m.s)": dict(kg=-1, m=-2, s=1, rad=1),
 }
 
 _CAUS = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter}
