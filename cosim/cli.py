@@ -306,6 +306,19 @@ def _cmd_host_env(a):
     return 0
 
 
+def _args_mitigation(p):
+    p.add_argument("--rig", choices=("paper",), default="paper", help="which rig (default: paper)")
+    p.add_argument("--out", default="out/mitigation", help="output folder (default: out/mitigation)")
+    p.add_argument("--no-map", action="store_true", help="skip the delay x noise success map (~30 s)")
+
+
+def _cmd_mitigation(a):
+    from .studies.mitigation import report
+    report(a.out, sensing_map=not a.no_map)
+    print(f"wrote {Path(a.out) / 'mitigation.md'}")
+    return 0
+
+
 # name -> (help, declare arguments, run)
 COMMANDS = {
     "build": ("build the five FMUs with pythonfmu", _args_build, _cmd_build),
@@ -327,6 +340,8 @@ COMMANDS = {
                  _cmd_host_env),
     "recover": ("make the files of a killed run whole (CSV to its last row, MAT header) and rename them",
                 _args_recover, _cmd_recover),
+    "mitigation": ("every stick-slip mitigation strategy on one rig, side by side: mitigation.md and figures",
+                   _args_mitigation, _cmd_mitigation),
 }
 
 

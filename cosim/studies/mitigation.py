@@ -7,7 +7,7 @@ the top-drive controller's switch-on time; the paper's timed torque from 15 s). 
 the common window ``WINDOW`` = [20, 30] s, while every strategy acts (the bit torque holds until ~30.4 s):
 
 - severity (max - min) / (2 mean) of the bit speed [1], stick fraction [1], mean bit speed [rad/s];
-- time to suppress [s]: from T_SWITCH to the last time before the window's end that the bit speed leaves
+- time to suppress [s]: from the switch-on (T_SWITCH, or a timed window's start) to the last time before the window's end that the bit speed leaves
   w_ref +- 50 % (nan: not suppressed, the bit speed still leaves the band in the window's last second);
 - peak top-drive motor torque over [T_SWITCH, 30] s and peak J1 motor torque over the run [N m];
 - energy of the J1 motor over the run: mechanical work on J1, int tau_bm w_bit dt, and the electrical energy
@@ -82,12 +82,14 @@ def _integral(t, y):
 def measures(sc, r):
     """The report's measures of one run (see the module docstring)."""
     t, wb, w_ref = r["time"], r["w_bit"], sc.params.w_ref
+    timed = sc.bit_kind.windows(sc.bit_torque)
+    t_sw = timed[0][0] if timed else T_SWITCH
     win = metrics.window_metrics(t, wb, w_ref, *WINDOW)
     act = (t >= T_SWITCH) & (t <= WINDOW[1])
     i_bm = r["i_bm"]
     return {"severity": win["severity"], "stick_fraction": win["stick_fraction"], "w_bit_mean": win["w_bit_mean"],
             "w_bit_min": win["w_bit_min"], "w_bit_max": win["w_bit_max"],
-            "time_to_suppress": time_to_suppress(t, wb, w_ref),
+            "t_switch": t_sw, "time_to_suppress": time_to_suppress(t, wb, w_ref, t_sw),
             "peak_tau_td": float(np.max(np.abs(r["tau_td"][act]))), "peak_tau_bm": float(np.max(np.abs(r["tau_bm"]))),
             "work_bm": _integral(t, r["tau_bm"] * wb), "energy_bm": _integral(t, r["v_bm"] * i_bm),
             "suppressed": bool(win["stick_fraction"] == 0 and win["severity"] < metrics.STICK_SLIP_SEVERITY

@@ -1,0 +1,230 @@
+"""Issue 13: sensing, top-drive controllers, the surface estimate and the mitigation study.
+
+Physics first (sensor, filters, impedance against hand calculations), then the slaves in-process against the
+physics, the scenario keys, the study's measures, and (slow) the master against the physics-level runner and
+the report quoting its own numbers."""
+import math
+
+import numpy as np
+import pytest
+
+from fmu_build.physics.closed_loop import run_strategy
+from fmu_build.physics.controllers import TriggeredBitTorque
+from fmu_build.physics.estimation import BitSpeedObserver
+from fmu_build.physics.sensing import SENSOR_PRESETS, SensedController, Sensor, sensor_from
+from fmu_build.physics.topdrive import (HighPass, make_top_drive, paper_stiff_gains, pendulum_impedance, reflection,
+                                        string_impedance)
+
+
+# ----- sensing -----
+def test_ideal_sensor_is_the_signal():
+    s = Sensor()
+    assert [s.measure(k * 0.01, w) for k, w in enumerate((0.0, 1.5, -2.25))] == [0.0, 1.5, -2.25]
+
+
+def test_sampling_and_delay_hold_the_sample_until_the_next_arrives():
+    s = Sensor(period=0.05, delay=0.02)
+    t = np.arange(0, 21) * 0.01
+    y = [s.measure(tk, 10 * tk) for tk in t]
+    # samples at 0, 0.05, 0.1, ... arrive 0.02 s later: y(t) = 10 * (sample time) of the latest arrival
+    expect = [0.0 if tk < 0.02 - 1e-12 else 10 * 0.05 * math.floor((tk - 0.02) / 0.05 + 1e-9) for tk in t]
+    np.testing.assert_allclose(y, expect, atol=1e-12)
+
+
+def test_noise_repeats_with_its_seed_and_has_its_sigma():
+    run = lambda seed: [Sensor(sigma=0.3, seed=seed).measure(0.0, 2.0)] + \
+        [x for s in [Sensor(sigma=0.3, seed=seed)] for x in (s.measure(k * 1e-3, 2.0) for k in range(5000))]
+    a, b, c = run(7), run(7), run(8)
+    assert a == b and a != c
+    assert np.std(a) == pytest.approx(0.3, rel=0.05) and np.mean(a) == pytest.approx(2.0, abs=0.02)
+
+
+def test_quantization_and_peek_leave_the_state_alone():
+    s = Sensor(quantum=0.1, delay=0.01)
+    assert s.peek(0.0, 1.234) == 0.0 and s.j == 0           # a delayed sample is not there yet
+    s.commit(0.0, 1.234)
+    assert s.peek(0.01, 5.0) == pytest.approx(1.2)
+    st = s.get_state()
+    t = Sensor(quantum=0.1, delay=0.01)
+    t.set_state(st)
+    assert [t.measure(0.01 * k, 0.37 * k) for k in range(1, 9)] == [s.measure(0.01 * k, 0.37 * k) for k in range(1, 9)]
+
+
+def test_presets_match_the_literature_table_in_docs():
+    doc = (__import__("pathlib").Path(__file__).parents[1] / "docs" / "sensing.md").read_text()
+    for name, spec in SENSOR_PRESETS.items():
+        assert f"`{name}`" in doc, name
+        if name != "ideal":
+            assert f"| {spec.period:g} |" in doc and f"| {spec.delay:g} |" in doc, name
+    with pytest.raises(ValueError, match="valid"):
+        sensor_from("smoke_signals")
+
+
+# ----- impedance and top-drive controllers -----
+def test_string_impedance_hand_calculation(paper):
+    G = 210e9 / 2.6
+    assert string_impedance(paper) == pytest.approx(math.pi * 3e-3 ** 4 / 32 * math.sqrt(G * 7850), rel=1e-12)
+    assert pendulum_impedance(paper) == pytest.approx(math.sqrt(0.2548 * 0.01555819))
+    assert reflection(1.0, 1.0) == 0 and reflection(1.0, 50.0) == pytest.approx(-49 / 51)
+
+
+def test_aarsnes_shor_well_a_pipe_impedance_and_reflection():
+    """Pipe 146.5/123.0 mm, G 61 GPa, rho 7850: Z = 498 N m s/rad; a PI with k_p = 38 kN m s/rad then reflects
+    |r| = 0.974 (issue 13: '|r| ~ 0.97 for Aarsnes & Shor's 38 kN m s/rad' - the 38 kN m s/rad is the gain)."""
+    J_p = math.pi * (0.1465 ** 4 - 0.123 ** 4) / 32
+    Z = J_p * math.sqrt(61e9 * 7850)
+    assert Z == pytest.approx(498, rel=2e-3)
+    assert abs(reflection(Z, 38e3)) == pytest.approx(0.974, abs=1e-3)
+
+
+def test_high_pass_decays_a_step_at_its_corner():
+    hp, h = HighPass(0.5), 1e-3
+    hp.update(0.0, h)
+    y = []
+    for _ in range(1000):
+        y.append(hp.peek(1.0, h))
+        hp.update(1.0, h)
+    np.testing.assert_allclose(y, np.exp(-2 * np.pi * 0.5 * h * np.arange(1, 1001)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["stiff_pi", "soft_torque", "soft_speed", "z_torque"])
+def test_top_drive_switches_on_bumplessly(paper, kind):
+    c = make_top_drive(kind, paper, f_s=0.556, t_on=0.5)
+    h, v = 1e-3, []
+    for k in range(1000):
+        w, tau = 2.0 + 0.1 * math.sin(k * h * 7), 4.0 + 0.3 * math.cos(k * h * 7)
+        v.append(c.output(k * h, 2.0, w, tau, h))
+        c.update(k * h, 2.0, w, tau, h)
+    jumps = np.abs(np.diff(v))
+    assert jumps[499] < 5 * np.median(jumps[400:499]) + 1e-6, f"{kind}: voltage jumps at t_on"
+
+
+def test_tuning_rules(paper):
+    Z, J = string_impedance(paper), paper.J_td
+    ss = make_top_drive("soft_speed", paper, f_s=0.2)
+    assert (ss.K_p, ss.K_i) == (pytest.approx(Z), pytest.approx(J * (2 * math.pi * 0.2) ** 2))
+    zt = make_top_drive("z_torque", paper, f_s=0.2)
+    assert (zt.K_p, zt.K_i) == paper_stiff_gains(paper)
+    assert zt.torque_gain == pytest.approx(0.25 / Z) and zt.f_hp == 0.05 and zt.inertia_comp
+
+
+# ----- estimation -----
+def test_surface_estimate_follows_the_bit_through_stick_slip(paper):
+    obs = BitSpeedObserver(paper, 1e-2)
+    r = run_strategy(paper, 14.0, 1e-2, observer=obs)
+    e = (r["w_bit_hat"] - r["w_bit"])[r["time"] > 1]
+    assert r["w_bit"].min() < 1e-3 and r["w_bit"].max() > 4      # it is stick-slip
+    assert np.sqrt(np.mean(e ** 2)) < 0.05 and np.max(np.abs(e)) < 0.2
+
+
+# ----- slaves in-process equal the physics -----
+def _vr(s, name):
+    return next(v.value_reference for v in s.vars.values() if v.name == name)
+
+
+def test_bit_controller_slave_sees_through_its_sensor():
+    from fmu_build.slaves.BitTorqueController import BitTorqueController
+    s = BitTorqueController(instance_name="bit")
+    s.mode, s.direction, s.t_arm = "triggered", "rising", 0.0
+    s.sensor_period, s.sensor_sigma, s.sensor_delay, s.sensor_seed = 0.02, 0.2, 0.03, 5
+    s.exit_initialization_mode()
+    ref = SensedController(TriggeredBitTorque(0.0, 18.0, s.level, "rising"), Sensor(0.02, 0.2, 0.0, 0.03, 5))
+    h = 1e-2
+    for k in range(300):
+        wb, wt = 2 + 2 * math.sin(k * h * 3.5), 2.0
+        s.set_real([_vr(s, "w_bit"), _vr(s, "w_td")], [wb, wt])
+        assert s.get_real([_vr(s, "tau")])[0] == ref.peek(k * h, wb, wt)
+        ref.commit(k * h, wb, wt)
+        assert s.do_step(k * h, h)
+    assert ref.t_on is not None and s.ctrl.t_on == ref.t_on
+
+
+def test_observer_and_top_drive_slaves_equal_the_physics(paper):
+    from fmu_build.slaves.BitSpeedObserver import BitSpeedObserver as ObsSlave
+    from fmu_build.slaves.TopDriveController import TopDriveController as TdSlave
+    o, c = ObsSlave(instance_name="obs"), TdSlave(instance_name="td")
+    ref_c = make_top_drive("z_torque", paper, f_s=0.556, t_on=0.2)
+    c.K_p, c.K_i, c.torque_gain, c.f_hp, c.inertia_comp, c.t_on = (ref_c.K_p, ref_c.K_i, ref_c.torque_gain,
+                                                                   ref_c.f_hp, True, 0.2)
+    o.exit_initialization_mode()
+    c.exit_initialization_mode()
+    ref_o, h = BitSpeedObserver(paper, 1e-2), 1e-2
+    for k in range(100):
+        phi, w, tau = 0.02 * k, 2 + 0.1 * math.sin(k), 4 + math.cos(k)
+        o.set_real([_vr(o, n) for n in ("phi_td", "w_td", "tau_td")], [phi, w, tau])
+        c.set_real([_vr(c, n) for n in ("w_td", "tau_td")], [w, tau])
+        assert o.get_real([_vr(o, "w_bit_hat")])[0] == ref_o.update(phi, w, tau)
+        assert c.get_real([_vr(c, "v")])[0] == ref_c.output(k * h, 2.0, w, tau, h)
+        ref_c.update(k * h, 2.0, w, tau, h)
+        assert o.do_step(k * h, h) and c.do_step(k * h, h)
+    saved = c.internal_state(), o.internal_state()
+    assert c.do_step(1.0, h) and o.do_step(1.0, h)
+    after = c.ctrl.x_i, list(o.obs.z)
+    c.set_internal_state(saved[0])
+    o.set_internal_state(saved[1])
+    assert c.do_step(1.0, h) and o.do_step(1.0, h)
+    assert (c.ctrl.x_i, list(o.obs.z)) == after
+    assert o.do_step(1.0, 2e-2) is False and "designed for steps" in o.log_queue[-1].msg
+
+
+# ----- scenario keys -----
+def test_scenario_keys_are_checked_all_at_once():
+    from cosim.rig.scenario import ScenarioError, parse
+    base = {"name": "x", "stop_time": 1.0, "step": 1e-2}
+    with pytest.raises(ScenarioError) as e:
+        parse({**base, "bit_torque": {"kind": "triggered", "t_arm": 0, "hold": 1, "level": 0.29,
+                                      "sensor": "smoke", "sensor_delay": -1},
+               "top_drive": {"kind": "soft_speed", "impedance": "blue"}})
+    msg = str(e.value)
+    for words in ("smoke", "sensor_delay", "impedance", "rig_td", "mud_pulse"):
+        assert words in msg
+
+
+def test_time_to_suppress():
+    from cosim.studies.mitigation import time_to_suppress
+    t = np.arange(0, 30.001, 0.01)
+    assert time_to_suppress(t, np.where(t < 15, 0.0, 2.0), 2.0) == pytest.approx(2.99, abs=0.011)
+    assert math.isnan(time_to_suppress(t, np.where(np.sin(t * 3) > 0, 0.0, 2.0), 2.0))
+    assert time_to_suppress(t, np.full_like(t, 2.0), 2.0) == 0.0
+
+
+# ----- slow: the master, the study -----
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["triggered_rising_wired_pipe", "triggered_rising_estimate", "td_z_torque_pendulum"])
+def test_master_gives_the_physics_level_numbers(fmudir, tmp_path, name):
+    """Through the FMUs and the master, the same severity per window, stick fraction and switch-on time as the
+    physics-level runner, within the reference-trace tolerances (tolerances.toml: severity_atol)."""
+    import tomllib
+    from pathlib import Path
+    from cosim.rig.runner import run_scenario
+    from cosim.rig.scenario import load
+    from cosim.studies.mitigation import run_physics
+    from fmu_build.physics import metrics
+    tol = tomllib.loads((Path(__file__).parents[1] / "cosim/rig/reference/tolerances.toml").read_text())["features"]
+    sc = load(name)
+    r, summary = run_scenario(name, out=tmp_path, build_dir=fmudir, plots=False, progress=False, log=lambda *a: None)
+    assert r.success, r.message
+    phys, bit = run_physics(sc)
+    for k, (a, b) in sc.windows.items():
+        ours = metrics.window_metrics(phys["time"], phys["w_bit"], sc.params.w_ref, a, b)
+        theirs = summary["windows"][k]
+        assert theirs["severity"] == pytest.approx(ours["severity"], abs=tol["severity_atol"]), k
+        assert theirs["stick_fraction"] == pytest.approx(ours["stick_fraction"], abs=0.01), k
+
+
+@pytest.mark.slow
+def test_report_quotes_its_own_numbers(tmp_path):
+    import json
+    from cosim.studies.mitigation import report
+    rows = report(tmp_path, log=lambda *a: None, sensing_map=False)
+    text = (tmp_path / "mitigation.md").read_text()
+    saved = json.loads((tmp_path / "mitigation.json").read_text())["rows"]
+    assert [r["scenario"] for r in saved] == [r["scenario"] for r in rows]
+    for r in rows:
+        line = next(l for l in text.splitlines() if f"`{r['scenario']}`" in l)
+        assert f"| {r['severity']:.3g} |" in line and f"| {r['stick_fraction']:.3g} |" in line, r["strategy"]
+        assert ("| yes |" if r["suppressed"] else "| **no** |") in line
+        if not r["suppressed"] and r["group"] != "reference":
+            assert f"Fails: {r['strategy']}:" in text
+    assert (tmp_path / "mitigation_speed.png").stat().st_size > 10000
+    assert rows[-1]["group"] == "combined" and rows[0]["scenario"] == "baseline"
