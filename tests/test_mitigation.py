@@ -164,7 +164,7 @@ def test_observer_and_top_drive_slaves_equal_the_physics(paper):
     o.set_internal_state(saved[1])
     assert c.do_step(1.0, h) and o.do_step(1.0, h)
     assert (c.ctrl.x_i, list(o.obs.z)) == after
-    assert o.do_step(1.0, 2e-2) is False and "designed for steps" in o.log_queue[-1].msg
+    assert o.do_step(1.01, 2e-2) and o.obs.h == 2e-2           # another step: the filter is redesigned for it
 
 
 # ----- scenario keys -----

@@ -109,7 +109,9 @@ def test_every_scenario_has_an_example():
     Karnopp law is not in the package) has an example, every one with a reference trace among them."""
     assert all(e["scenario"] for e in EXAMPLES.values()), EXAMPLES
     mine = sorted(e["scenario"] for e in EXAMPLES.values())
-    assert mine == sorted(n for n in list_scenarios() if load(n).friction == "sampaio_weber")
+    from cosim.rig.strategies import uses_strategy_models   # sensing, estimate, top-drive: not in the package
+    assert mine == sorted(n for n in list_scenarios() if load(n).friction == "sampaio_weber"
+                          and not uses_strategy_models(load(n)))
     assert set(reference_scenarios()) <= set(mine)
 
 

@@ -22,7 +22,7 @@ from ..core.schema import Key, integer_at_least, non_negative, one_of, positive
 from ..core.system import Component, Connection, Signal
 from .fmus import fmu_path
 
-__all__ = ["SENSING_KEYS", "TOP_DRIVE_KEYS", "triggered_controller", "sensor_fmu_parameters", "impedance",
+__all__ = ["uses_strategy_models", "SENSING_KEYS", "TOP_DRIVE_KEYS", "triggered_controller", "sensor_fmu_parameters", "impedance",
            "top_drive_controller", "top_drive_parts", "observer_source", "observer"]
 
 PAPER_STICK_SLIP_HZ = 1 / 1.798     # Hz: the baseline's stick-slip period 1.798 s (docs/findings.md)
@@ -112,3 +112,12 @@ def observer_source(parts, sc, build_dir):
     parts.connections += [Connection(f"{plant}.{v}", f"obs.{v}") for v in ("phi_td", "w_td", "tau_td")]
     parts.record.append("obs.w_bit_hat")
     return "obs.w_bit_hat"
+
+
+def uses_strategy_models(sc) -> bool:
+    """True when a scenario needs a model of issue 13 (a sensor, the estimate, a top-drive controller) that the
+    Modelica package and the reference solver do not have."""
+    b = sc.bit_torque
+    sensed = b.get("kind") == "triggered" and (b.get("sensor", "ideal") != "ideal" or b.get("input") == "estimate"
+                                                or any(b.get(f"sensor_{k}") for k in _OVERRIDES))
+    return bool(sensed or sc.top_drive is not None)

@@ -28,11 +28,12 @@ OUTPUT_INTERVAL = 0.01  # s: keeps a 40 s trace under 1 MB; features are compute
 
 
 def reference_scenarios():
-    """Shipped scenarios the reference solver can integrate (smooth friction law, timed or no J1 torque)."""
+    """Shipped scenarios the reference solver can integrate (smooth friction law, timed or no J1 torque, the
+    rig's own continuous PI: not a sampled [top_drive] controller)."""
     out = []
     for n in list_scenarios():
         sc = load(n)
-        if sc.friction == "sampaio_weber" and sc.bit_torque["kind"] in ("none", "timed"):
+        if sc.friction == "sampaio_weber" and sc.bit_torque["kind"] in ("none", "timed") and sc.top_drive is None:
             out.append(n)
     return out
 

@@ -10,7 +10,8 @@ torque on the bit (bit-rock friction, and the J1 motor when on) as a random-walk
 discretized exactly over the communication step h (zero-order hold of tau_td). States that the top-drive
 torque input leaves constant (the motor current) are dropped. The filter gain L is the steady-state gain of the
 discrete algebraic Riccati equation with process noise q_d [N m]^2 per step on d, ``q_x`` on the speeds, and
-measurement noise r_phi [rad]^2 and r_w [(rad/s)]^2. The estimate at t_k uses the measurement at t_k:
+measurement noise r_phi [rad]^2 and r_w [(rad/s)]^2 (the process noises are given per 10 ms and scale with
+the step; the filter is redesigned, and cached, for each step a host uses). The estimate at t_k uses the measurement at t_k:
 
     x^_k|k = x^_k|k-1 + L (y_k - C x^_k|k-1),    x^_k+1|k = Phi_a x^_k|k + Gamma_a tau_td,k
 
@@ -36,10 +37,24 @@ class BitSpeedObserver:
         if n_obs is not None and n_obs != p.n:
             p = p.with_(n=int(n_obs), J_elements=None, k_elements=None, b_elements=None,
                         b_element=_series(p.dampings()) * (int(n_obs) - 1))
+        self.p, self.noise = p, (q_d, q_x, r_phi, r_w)
+        self.sys = LinearRig(p, with_pi=False, td_motor=False)
+        s = self.sys
+        self.keep = [i for i in range(s.nx) if i != s.ii_td and not (i == s.ii_bm and p.bm_model != "dc")]
+        self.i_wbit = self.keep.index(s.iw_bit)
+        self.nz = len(self.keep) + 1
+        self._designs = {}
         self.h = float(h)
-        sys = LinearRig(p.with_(bm_model="ideal") if p.bm_model == "ideal" else p, with_pi=False, td_motor=False)
-        Phi, Gam, gf, _ = sys.discretize(self.h)
-        keep = [i for i in range(sys.nx) if i != sys.ii_td and not (i == sys.ii_bm and p.bm_model != "dc")]
+        self.A, self.B, self.C, self.L = self.design(self.h)
+        self.z = np.zeros(self.nz)               # prediction x^_k|k-1 (the rig starts at rest)
+
+    def design(self, h):
+        """(A, B, C, L) of the filter for sample time h [s] (cached: a host may change the step)."""
+        d = self._designs.get(h)
+        if d is not None:
+            return d
+        s, keep, (q_d, q_x, r_phi, r_w) = self.sys, self.keep, self.noise
+        Phi, Gam, gf, _ = s.discretize(h)
         nk = len(keep)
         A = np.zeros((nk + 1, nk + 1))
         A[:nk, :nk] = Phi[np.ix_(keep, keep)]
@@ -48,20 +63,19 @@ class BitSpeedObserver:
         B = np.zeros(nk + 1)
         B[:nk] = Gam[keep, U_TAU_TD]
         C = np.zeros((2, nk + 1))
-        C[0, keep.index(sys.n - 1)] = 1.0          # phi_td
-        C[1, keep.index(sys.iw_td)] = 1.0          # w_td
+        C[0, keep.index(s.n - 1)] = 1.0          # phi_td
+        C[1, keep.index(s.iw_td)] = 1.0          # w_td
         Q = np.zeros((nk + 1, nk + 1))
-        for i in range(sys.n):
-            Q[keep.index(sys.n + i), keep.index(sys.n + i)] = q_x
-        Q[nk, nk] = q_d
+        for i in range(s.n):
+            Q[keep.index(s.n + i), keep.index(s.n + i)] = q_x * h / 1e-2
+        Q[nk, nk] = q_d * h / 1e-2               # the noise per step scales with the step (given for 10 ms)
         R = np.diag([r_phi, r_w])
         P = solve_discrete_are(A.T, C.T, Q, R)
-        self.L = P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
-        self.A, self.B, self.C = A, B, C
-        self.i_wbit = keep.index(sys.iw_bit)
-        self.nz = nk + 1
-        self.z = np.zeros(self.nz)               # prediction x^_k|k-1 (the rig starts at rest)
-        self.p = p
+        L = P @ C.T @ np.linalg.inv(C @ P @ C.T + R)
+        if len(self._designs) > 8:
+            self._designs.clear()
+        d = self._designs[h] = (A, B, C, L)
+        return d
 
     def _correct(self, phi_td, w_td):
         return self.z + self.L @ (np.array([phi_td, w_td]) - self.C @ self.z)
@@ -70,8 +84,12 @@ class BitSpeedObserver:
         """Bit-speed estimate [rad/s] at this point, from the measured top-drive angle [rad] and speed [rad/s]."""
         return float(self._correct(phi_td, w_td)[self.i_wbit])
 
-    def update(self, phi_td, w_td, tau_td):
-        """Take the measurements at t_k and the torque tau_td [N m] held over the next step; predict t_k+1."""
+    def update(self, phi_td, w_td, tau_td, h=None):
+        """Take the measurements at t_k and the torque tau_td [N m] held over the next step of h [s] (default:
+        the design step); predict t_k+1."""
+        if h is not None and h != self.h:
+            self.h = float(h)
+            self.A, self.B, self.C, self.L = self.design(self.h)
         zc = self._correct(phi_td, w_td)
         self.z = self.A @ zc + self.B * tau_td
         return float(zc[self.i_wbit])

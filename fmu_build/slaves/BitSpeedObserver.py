@@ -5,7 +5,8 @@ linear chain model (fmu_build/physics/estimation.py).
 
 x = the chain's angles and speeds (and the J1 motor current) plus the unknown bit torque (random walk). Inputs:
 phi_td [rad], w_td [rad/s] and tau_td [N m] measured at the top drive. Output w_bit_hat [rad/s]: direct
-feedthrough of phi_td and w_td. The filter is designed for the step ``h``: every communication step must be h.
+feedthrough of phi_td and w_td. The filter is designed for the step ``h`` and redesigned for any other step a
+host takes (the gain follows the step; the estimate at a point uses the gain of the last step).
 """
 from fmu_build.physics.estimation import BitSpeedObserver as _Obs
 from fmu_build.physics.params import MOTOR_PARAMETERS, STRING_PARAMETERS
@@ -29,7 +30,7 @@ class BitSpeedObserver(SlaveBase):
         *[v for v in plant_parameters(_MODEL) if v.name not in ("friction", "h_max")],
         Var("bm_model", "parameter", PAPER.bm_model, "", "J1 motor in the model: 'dc' or 'ideal'",
           rule=("in", ("dc", "ideal"))),
-        Var("h", "parameter", 1e-2, "s", "sample time the filter is designed for (the communication step)",
+        Var("h", "parameter", 1e-2, "s", "step the filter is first designed for (the communication step)",
           rule=("gt", 0)),
         Var("q_d", "parameter", 1e-2, "", "process noise of the bit torque per step [N2 m2]", rule=("gt", 0)),
         Var("r_w", "parameter", 1e-6, "", "noise variance of the speed measurement [(rad/s)2]", rule=("gt", 0)),
@@ -57,9 +58,7 @@ class BitSpeedObserver(SlaveBase):
         return float(self._corrected()[-1]) if self._ready else 0.0
 
     def step(self, t, h):
-        if abs(h - self.h) > 1e-9 * self.h:
-            raise ValueError(f"the filter is designed for steps of h = {self.h!r} s, got {h!r} s")
-        self.obs.update(self.phi_td, self.w_td, self.tau_td)
+        self.obs.update(self.phi_td, self.w_td, self.tau_td, h)
         self._zc = None
 
     def internal_state(self):
