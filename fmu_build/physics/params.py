@@ -254,3 +254,12 @@ def parameter_table(p: RigParams | None = None) -> str:
 def unit_of(name: str) -> str:
     """The SI unit of a RigParams field (its metadata), e.g. ``unit_of("J_bit") == "kg.m2"``."""
     return RigParams.__dataclass_fields__[name].metadata["unit"]
+
+
+def _field_set():
+    """Aarsnes & Shor's Well A at field scale, n = 60 (issue 13; fmu_build/physics/field.py, docs/field.md)."""
+    from .field import field_params
+    return field_params(60)
+
+
+PARAMETER_SETS["field"] = _field_set()
