@@ -307,14 +307,15 @@ def _cmd_host_env(a):
 
 
 def _args_mitigation(p):
-    p.add_argument("--rig", choices=("paper",), default="paper", help="which rig (default: paper)")
+    p.add_argument("--rig", choices=("paper", "field"), default="paper",
+                   help="the paper's lab rig or the field-scale Well A string (default: paper)")
     p.add_argument("--out", default="out/mitigation", help="output folder (default: out/mitigation)")
     p.add_argument("--no-map", action="store_true", help="skip the delay x noise success map (~30 s)")
 
 
 def _cmd_mitigation(a):
     from .studies.mitigation import report
-    report(a.out, sensing_map=not a.no_map)
+    report(a.out, sensing_map=not a.no_map, rig=a.rig)
     print(f"wrote {Path(a.out) / 'mitigation.md'}")
     return 0
 

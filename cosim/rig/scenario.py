@@ -115,6 +115,7 @@ class Scenario:
     algorithm: str = "gauss-seidel"
     system: dict | None = None    # an explicit [system] table (any FMUs); overrides layout
     top_drive: dict | None = None  # a [top_drive] table (cosim.rig.strategies): the top-drive controller
+    parameter_set: str = "paper"
 
     @property
     def bit_kind(self) -> BitTorqueKind:
@@ -182,7 +183,7 @@ def parse(data: dict, source="<scenario>") -> Scenario:
     return Scenario(name=v["name"], title=v["title"] or v["name"], stop_time=stop, step=step, output_interval=oi,
                     params=params, friction=v["friction"], paper=v["paper"], bit_torque=bit, windows=windows,
                     h_max=v["h_max"], source=str(source), layout=v["layout"], algorithm=v["algorithm"],
-                    system=v["system"], top_drive=top)
+                    system=v["system"], top_drive=top, parameter_set=v["parameter_set"])
 
 
 def _parse_bit_torque(bit, problems):

@@ -115,9 +115,9 @@ def observer_source(parts, sc, build_dir):
 
 
 def uses_strategy_models(sc) -> bool:
-    """True when a scenario needs a model of issue 13 (a sensor, the estimate, a top-drive controller) that the
-    Modelica package and the reference solver do not have."""
+    """True when a scenario needs a model of issue 13 (a sensor, the estimate, a top-drive controller, the
+    field-scale string) that the Modelica package and the reference traces do not have."""
     b = sc.bit_torque
     sensed = b.get("kind") == "triggered" and (b.get("sensor", "ideal") != "ideal" or b.get("input") == "estimate"
                                                 or any(b.get(f"sensor_{k}") for k in _OVERRIDES))
-    return bool(sensed or sc.top_drive is not None)
+    return bool(sensed or sc.top_drive is not None or sc.parameter_set != "paper")

@@ -1,5 +1,6 @@
 """``drillsim mitigation``: every stick-slip mitigation strategy over the same rig and the same stick-slip, at
-physics level (the fast stepper, ``fmu_build.physics.closed_loop``), side by side.
+physics level (the fast stepper, ``fmu_build.physics.closed_loop``), side by side. Two rigs (:data:`RIGS`): the
+paper's (times below) and the field-scale Well A (switch at 20 s, window 35-50 s).
 
 Each strategy is a shipped scenario (``cosim/rig/scenarios``): the rig starts from rest, falls into stick-slip
 with the stiff PI (onset ~9 s), and the mitigation acts from ``T_SWITCH`` = 12 s (the bit torque's arm time,
@@ -21,6 +22,7 @@ from __future__ import annotations
 import json
 import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -31,7 +33,8 @@ from fmu_build.physics.closed_loop import run_strategy
 from ..rig.scenario import load, parse
 from ..rig.strategies import observer, top_drive_controller
 
-__all__ = ["STRATEGIES", "run_physics", "measures", "run_all", "combined", "report", "T_SWITCH", "WINDOW"]
+__all__ = ["STRATEGIES", "FIELD_STRATEGIES", "RIGS", "RigStudy", "run_physics", "measures", "run_all", "combined",
+           "report", "T_SWITCH", "WINDOW"]
 
 T_SWITCH = 12.0            # s
 WINDOW = (20.0, 30.0)      # s
@@ -54,6 +57,40 @@ STRATEGIES = [
     ("SoftSpeed, pendulum Z", "top drive", "td_soft_speed_pendulum"),
     ("Z-Torque, pendulum Z", "top drive", "td_z_torque_pendulum"),
 ]
+
+FIELD_STRATEGIES = [
+    ("none", "reference", "field_baseline"),
+    ("timed torque 2400 N m, 25-50 s", "bit torque", "field_bit_torque_25s"),
+    ("triggered 300 N m (the paper's 7 %), ideal", "bit torque", "field_triggered_rising_300_ideal"),
+    ("triggered 2400 N m, ideal sensing", "bit torque", "field_triggered_rising_2400_ideal"),
+    ("triggered 2400 N m, downhole (1 kHz)", "bit torque", "field_triggered_rising_2400_downhole"),
+    ("triggered 2400 N m, wired drill pipe", "bit torque", "field_triggered_rising_2400_wired_pipe"),
+    ("triggered 2400 N m, mud pulse", "bit torque", "field_triggered_rising_2400_mud_pulse"),
+    ("triggered 2400 N m, surface estimate", "bit torque", "field_triggered_rising_2400_estimate"),
+    ("stiff PI (TopDriveController)", "top drive", "field_td_stiff_pi"),
+    ("SoftTorque", "top drive", "field_td_soft_torque"),
+    ("SoftSpeed, K_p = Z", "top drive", "field_td_soft_speed"),
+    ("SoftSpeed, K_p = 4 Z (NORCE)", "top drive", "field_td_soft_speed_4z"),
+    ("Z-Torque", "top drive", "field_td_z_torque"),
+]
+
+
+@dataclass(frozen=True)
+class RigStudy:
+    """One rig's study: its strategies, when the mitigation switches on [s], the measuring window [s], and the
+    triggered scenario the combination and the success map start from."""
+    strategies: list
+    t_switch: float
+    window: tuple
+    trigger: str
+    title: str
+
+
+RIGS = {
+    "paper": RigStudy(STRATEGIES, T_SWITCH, WINDOW, "triggered_rising", "the paper's rig"),
+    "field": RigStudy(FIELD_STRATEGIES, 20.0, (35.0, 50.0), "field_triggered_rising_2400_ideal",
+                      "a field-scale string (Aarsnes & Shor's Well A)"),
+}
 
 
 def run_physics(sc):
@@ -79,29 +116,29 @@ def _integral(t, y):
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def measures(sc, r):
-    """The report's measures of one run (see the module docstring)."""
+def measures(sc, r, cfg=RIGS["paper"]):
+    """The report's measures of one run (see the module docstring) for the rig study ``cfg``."""
     t, wb, w_ref = r["time"], r["w_bit"], sc.params.w_ref
     timed = sc.bit_kind.windows(sc.bit_torque)
-    t_sw = timed[0][0] if timed else T_SWITCH
-    win = metrics.window_metrics(t, wb, w_ref, *WINDOW)
-    act = (t >= T_SWITCH) & (t <= WINDOW[1])
+    t_sw = timed[0][0] if timed else cfg.t_switch
+    win = metrics.window_metrics(t, wb, w_ref, *cfg.window)
+    act = (t >= cfg.t_switch) & (t <= cfg.window[1])
     i_bm = r["i_bm"]
     return {"severity": win["severity"], "stick_fraction": win["stick_fraction"], "w_bit_mean": win["w_bit_mean"],
             "w_bit_min": win["w_bit_min"], "w_bit_max": win["w_bit_max"],
-            "t_switch": t_sw, "time_to_suppress": time_to_suppress(t, wb, w_ref, t_sw),
+            "t_switch": t_sw, "time_to_suppress": time_to_suppress(t, wb, w_ref, t_sw, cfg.window[1]),
             "peak_tau_td": float(np.max(np.abs(r["tau_td"][act]))), "peak_tau_bm": float(np.max(np.abs(r["tau_bm"]))),
             "work_bm": _integral(t, r["tau_bm"] * wb), "energy_bm": _integral(t, r["v_bm"] * i_bm),
             "suppressed": bool(win["stick_fraction"] == 0 and win["severity"] < metrics.STICK_SLIP_SEVERITY
                                and abs(win["w_bit_mean"] - w_ref) < BAND * w_ref)}
 
 
-def combined(best_td: str):
-    """The triggered bit torque (ideal sensing) with the top-drive controller of scenario ``best_td``."""
+def combined(best_td: str, trigger="triggered_rising"):
+    """The triggered bit torque of scenario ``trigger`` with the top-drive controller of scenario ``best_td``."""
     import tomllib
     from ..rig.scenario import scenario_path
     d = tomllib.loads(scenario_path(best_td).read_text())
-    bit = tomllib.loads(scenario_path("triggered_rising").read_text())["bit_torque"]
+    bit = tomllib.loads(scenario_path(trigger).read_text())["bit_torque"]
     d.update(name=f"{best_td}_with_bit_torque", bit_torque=bit,
              title=f"{d['title']}, with the triggered J1 torque (ideal sensing)")
     return parse(d, f"<{best_td} + triggered_rising>")
@@ -109,27 +146,27 @@ def combined(best_td: str):
 
 def _best_top_drive(rows):
     """The top-drive strategy that suppressed with the lowest severity (the first if none did)."""
-    td = [r for r in rows if r["group"] == "top drive" and r["scenario"] != "td_stiff_pi"]
+    td = [r for r in rows if r["group"] == "top drive" and not r["scenario"].endswith("td_stiff_pi")]
     ok = [r for r in td if r["suppressed"]] or td
     return min(ok, key=lambda r: r["severity"])
 
 
-def run_all(log=print, strategies=STRATEGIES, keep=False):
-    """Every strategy, then the bit torque combined with the best top-drive controller; rows of measures (and
-    with ``keep`` the traces by scenario name)."""
+def run_all(log=print, cfg=RIGS["paper"], keep=False):
+    """Every strategy of the rig study ``cfg``, then its triggered bit torque combined with the best top-drive
+    controller; rows of measures (and with ``keep`` the traces by scenario name)."""
     rows, traces = [], {}
-    for name, group, scen in strategies:
-        rows.append(_row(name, group, load(scen), traces, log))
+    for name, group, scen in cfg.strategies:
+        rows.append(_row(name, group, load(scen), traces, log, cfg))
     best = _best_top_drive(rows)
-    sc = combined(best["scenario"])
-    rows.append(_row(f"triggered + {best['strategy']}", "combined", sc, traces, log))
+    sc = combined(best["scenario"], cfg.trigger)
+    rows.append(_row(f"triggered + {best['strategy']}", "combined", sc, traces, log, cfg))
     return (rows, traces) if keep else rows
 
 
-def _row(name, group, sc, traces, log):
+def _row(name, group, sc, traces, log, cfg):
     t0 = time.perf_counter()
     r, bit = run_physics(sc)
-    m = measures(sc, r)
+    m = measures(sc, r, cfg)
     on = getattr(bit, "t_on", None) if bit is not None else None
     row = {"strategy": name, "group": group, "scenario": sc.name, **m, "t_on": on,
            "wall_s": round(time.perf_counter() - t0, 3)}
@@ -142,16 +179,17 @@ def _row(name, group, sc, traces, log):
     return row
 
 
-def report(out, log=print, sensing_map=True):
-    """Run everything and write mitigation.md, mitigation.json and the figures into ``out``; returns the rows."""
-    from .mitigation_report import write_report
-    out = Path(out)
+def report(out, log=print, sensing_map=True, rig="paper"):
+    """Run everything for ``rig`` (a key of RIGS) and write mitigation.md, mitigation.json and the figures into
+    ``out``; returns the rows."""
+    from .mitigation_report import success_map, write_report
+    if rig not in RIGS:
+        raise ValueError(f"unknown rig {rig!r}; valid: {sorted(RIGS)}")
+    cfg, out = RIGS[rig], Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rows, traces = run_all(log, keep=True)
-    smap = None
-    if sensing_map:
-        from .mitigation_report import success_map
-        smap = success_map(log=log)
-    (out / "mitigation.json").write_text(json.dumps({"rows": rows, "sensing_map": smap}, indent=1, default=str))
-    write_report(out, rows, traces, smap)
+    rows, traces = run_all(log, cfg, keep=True)
+    smap = success_map(base=cfg.trigger, cfg=cfg, log=log) if sensing_map else None
+    (out / "mitigation.json").write_text(json.dumps({"rig": rig, "rows": rows, "sensing_map": smap}, indent=1,
+                                                    default=str))
+    write_report(out, rows, traces, smap, cfg, rig)
     return rows

@@ -18,9 +18,17 @@ MAP_SIGMAS = (0.0, 0.1, 0.3, 1.0)                 # rad/s
 MAP_ARMS = tuple(12.0 + 0.3 * k for k in range(6))  # s: arm times spread over one 1.8 s stick-slip cycle
 
 
-def success_map(delays=MAP_DELAYS, sigmas=MAP_SIGMAS, arms=MAP_ARMS, base="triggered_rising", log=print):
+def success_map(delays=None, sigmas=None, arms=None, base="triggered_rising", cfg=None, log=print):
     """Share of arm times (switch-on phases) at which the triggered torque suppresses stick-slip, per sensor
-    delay [s] x noise sigma [rad/s] (sampled every step, no quantization, seed 13)."""
+    delay [s] x noise sigma [rad/s] (sampled every step, no quantization, seed 13). Defaults: the paper rig's
+    grid; for another rig the delays and arm times scale with its stick-slip period (field: 4.56 / 1.8)."""
+    from .mitigation import RIGS
+    cfg = cfg or RIGS["paper"]
+    paper = cfg is RIGS["paper"]
+    f_t, f_w = (1.0, 1.0) if paper else (4.56 / 1.8, 4.19 / 2.0)    # field: its period and set-point
+    delays = delays or tuple(round(d * f_t, 3) for d in MAP_DELAYS)
+    sigmas = sigmas or tuple(round(x * f_w, 3) for x in MAP_SIGMAS)
+    arms = arms or tuple(cfg.t_switch + (a - MAP_ARMS[0]) * f_t for a in MAP_ARMS)
     import tomllib
     from ..rig.scenario import scenario_path
     from ..rig.scenario import parse
@@ -33,7 +41,7 @@ def success_map(delays=MAP_DELAYS, sigmas=MAP_SIGMAS, arms=MAP_ARMS, base="trigg
             for a in arms:
                 b = {**d["bit_torque"], "t_arm": a, "sensor_delay": dl, "sensor_sigma": sg, "sensor_seed": 13}
                 sc = parse({**d, "bit_torque": b}, f"<{base} map>")
-                ok += measures(sc, run_physics(sc)[0])["suppressed"]
+                ok += measures(sc, run_physics(sc)[0], cfg)["suppressed"]
             rate[i, j] = ok / len(arms)
         log(f"  map: delay {dl:g} s: success {list(rate[i])}")
     return {"delays": list(delays), "sigmas": list(sigmas), "arms": list(arms), "success": rate.tolist()}
@@ -81,23 +89,30 @@ def findings(rows):
     return "\n".join(lines)
 
 
-def _impedance_lines():
-    p = load("baseline").params
+def _impedance_lines(rig):
     from fmu_build.physics.topdrive import paper_stiff_gains
+    if rig == "field":
+        from fmu_build.physics.field import section_impedance, well_a_sections
+        p = load("field_baseline").params
+        Zs, Kp = section_impedance(well_a_sections()[-1]), paper_stiff_gains(p)[0]
+        return (f"Drill-pipe impedance Z = J_p sqrt(G rho) = {Zs:.4g} N m s/rad; the stiff PI's K_p = "
+                f"k_t (kp + k_e) / R = {Kp:.4g} N m s/rad, so r = {reflection(Zs, Kp):.4f}.")
+    p = load("baseline").params
     Zs, Zp, Kp = string_impedance(p), pendulum_impedance(p), paper_stiff_gains(p)[0]
     return (f"String impedance Z = J_p sqrt(G rho) = {Zs:.3g} N m s/rad; pendulum impedance sqrt(k_string J_bit) = "
-            f"{Zp:.3g} N m s/rad; the stiff PI's K_p = k_t kp / R = {Kp:.3g} N m s/rad, so r = "
+            f"{Zp:.3g} N m s/rad; the stiff PI's K_p = k_t (kp + k_e) / R = {Kp:.3g} N m s/rad, so r = "
             f"{reflection(Zs, Kp):.4f} for the string's Z and {reflection(Zp, Kp):.3f} for the pendulum's.")
 
 
-def write_report(out, rows, traces, smap):
+def write_report(out, rows, traces, smap, cfg, rig="paper"):
     out = Path(out)
-    figs = _figures(out, rows, traces, smap)
-    text = ["# Stick-slip mitigation on the paper's rig, side by side", "",
-            "Produced by `drillsim mitigation --rig paper`; every number below is in `mitigation.json`. Measures "
-            "over t = 20-30 s; the strategies act from 12 s (the timed torque from 15 s). Definitions and "
-            "sources: docs/mitigation.md.", "", _impedance_lines(), "", table(rows), "", "## As it came out", "",
-            findings(rows), ""]
+    figs = _figures(out, rows, traces, smap, cfg)
+    (a, b), t_sw = cfg.window, cfg.t_switch
+    text = [f"# Stick-slip mitigation on {cfg.title}, side by side", "",
+            f"Produced by `drillsim mitigation --rig {rig}`; every number below is in `mitigation.json`. Measures "
+            f"over t = {a:g}-{b:g} s; the strategies act from {t_sw:g} s (a timed torque from its window's "
+            "start). Definitions and sources: docs/mitigation.md.", "", _impedance_lines(rig), "", table(rows), "",
+            "## As it came out", "", findings(rows), ""]
     if smap:
         text += ["## Triggered torque: success over switch-on phases, delay x noise", "",
                  f"Share of {len(smap['arms'])} arm times (spread over one cycle) that suppress stick-slip:", "",
@@ -110,7 +125,7 @@ def write_report(out, rows, traces, smap):
     (out / "mitigation.md").write_text("\n".join(text) + "\n")
 
 
-def _figures(out, rows, traces, smap):
+def _figures(out, rows, traces, smap, cfg):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -123,8 +138,9 @@ def _figures(out, rows, traces, smap):
         if np.isfinite(d["w_bit_hat"]).any():
             ax.plot(d["time"], d["w_bit_hat"], lw=0.6, ls="--", label="w_bit_hat")
         ax.set_title(r["strategy"], fontsize=8)
-        ax.set_ylim(-1, 8)
-        ax.axvspan(20, 30, color="0.9")
+        w_ref = float(np.median(d["w_td"]))
+        ax.set_ylim(-0.5 * w_ref, 4 * w_ref)
+        ax.axvspan(*cfg.window, color="0.9")
     for ax in axs.flat[n:]:
         ax.axis("off")
     axs.flat[0].legend(fontsize=7)

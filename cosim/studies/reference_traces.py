@@ -33,7 +33,8 @@ def reference_scenarios():
     out = []
     for n in list_scenarios():
         sc = load(n)
-        if sc.friction == "sampaio_weber" and sc.bit_torque["kind"] in ("none", "timed") and sc.top_drive is None:
+        if sc.friction == "sampaio_weber" and sc.bit_torque["kind"] in ("none", "timed") and sc.top_drive is None \
+                and sc.parameter_set == "paper":
             out.append(n)
     return out
 

@@ -46,9 +46,11 @@ def reflection(Z, k_p) -> float:
 
 
 def paper_stiff_gains(p):
-    """(K_p [N m s/rad], K_i [N m/rad]) of the paper rig's voltage PI (kp, ki) read as a torque PI:
-    tau = k_t (v - k_e w) / R, so K_p = k_t kp / R and K_i = k_t ki / R."""
-    return p.k_t * p.kp / p.R_arm, p.k_t * p.ki / p.R_arm
+    """(K_p [N m s/rad], K_i [N m/rad]) of the rig's own voltage PI (kp, ki) read as a torque PI: the motor gives
+    tau = k_t (v - k_e w) / R, so with v = kp e + x its speed feedback is K_p = k_t (kp + k_e) / R (the
+    back-EMF included) and K_i = k_t ki / R. With the drive's feedforward k_e w_td, this torque PI is the
+    voltage PI plus the constant k_e w_ref that its integral would otherwise supply."""
+    return p.k_t * (p.kp + p.k_e) / p.R_arm, p.k_t * p.ki / p.R_arm
 
 
 class HighPass:
