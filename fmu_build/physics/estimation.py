@@ -9,7 +9,8 @@ torque on the bit (bit-rock friction, and the J1 motor when on) as a random-walk
 
 discretized exactly over the communication step h (zero-order hold of tau_td). States that the top-drive
 torque input leaves constant (the motor current) are dropped. The filter gain L is the steady-state gain of the
-discrete algebraic Riccati equation with process noise q_d [N m]^2 per step on d, ``q_x`` on the speeds, and
+discrete algebraic Riccati equation with process noise q_d [N m]^2 per step on d (default
+(Q_D_FRACTION tau_brk)^2), ``q_x`` on the speeds, and
 measurement noise r_phi [rad]^2 and r_w [(rad/s)]^2 (the process noises are given per 10 ms and scale with
 the step; the filter is redesigned, and cached, for each step a host uses). The estimate at t_k uses the measurement at t_k:
 
@@ -24,19 +25,23 @@ from scipy.linalg import solve_discrete_are
 
 from .integrator import U_TAU_TD, LinearRig
 
-__all__ = ["BitSpeedObserver"]
+__all__ = ["BitSpeedObserver", "Q_D_FRACTION"]
+
+Q_D_FRACTION = 0.023    # 1: the bit torque's random-walk step (per 10 ms) as a share of the breakaway torque
 
 
 class BitSpeedObserver:
     """See the module docstring. ``p``: the rig parameters the model is built from (the observer's n may
     differ from the plant's: ``n_obs``); ``h`` [s] the sample time."""
 
-    def __init__(self, p, h, n_obs=None, q_d=1e-2, q_x=1e-8, r_phi=1e-8, r_w=1e-6):
+    def __init__(self, p, h, n_obs=None, q_d=None, q_x=1e-8, r_phi=1e-8, r_w=1e-6):
         if not h > 0:
             raise ValueError(f"observer sample time must be > 0 s, got {h!r}")
         if n_obs is not None and n_obs != p.n:
             p = p.with_(n=int(n_obs), J_elements=None, k_elements=None, b_elements=None,
                         b_element=_series(p.dampings()) * (int(n_obs) - 1))
+        if q_d is None:                          # 2.3 % of the breakaway torque per 10 ms: 1e-2 N2 m2 on the paper rig
+            q_d = (Q_D_FRACTION * p.tau_brk) ** 2
         self.p, self.noise = p, (q_d, q_x, r_phi, r_w)
         self.sys = LinearRig(p, with_pi=False, td_motor=False)
         s = self.sys

@@ -32,14 +32,15 @@ class BitSpeedObserver(SlaveBase):
           rule=("in", ("dc", "ideal"))),
         Var("h", "parameter", 1e-2, "s", "step the filter is first designed for (the communication step)",
           rule=("gt", 0)),
-        Var("q_d", "parameter", 1e-2, "", "process noise of the bit torque per step [N2 m2]", rule=("gt", 0)),
+        Var("q_d", "parameter", 0.0, "", "process noise of the bit torque per 10 ms [N2 m2]; 0: (0.023 T_brk)^2 "
+          "of the paper set", rule=("ge", 0)),
         Var("r_w", "parameter", 1e-6, "", "noise variance of the speed measurement [(rad/s)2]", rule=("gt", 0)),
     )
 
     def setup(self):
         vals = {k: getattr(self, k) for k in _MODEL}
         p = PAPER.with_(n=int(self.n), bm_model=self.bm_model, **vals)
-        self.obs = _Obs(p, self.h, q_d=self.q_d, r_w=self.r_w)
+        self.obs = _Obs(p, self.h, q_d=self.q_d or None, r_w=self.r_w)
         self._zc = None
 
     def _corrected(self):
