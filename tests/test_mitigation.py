@@ -228,3 +228,36 @@ def test_report_quotes_its_own_numbers(tmp_path):
             assert f"Fails: {r['strategy']}:" in text
     assert (tmp_path / "mitigation_speed.png").stat().st_size > 10000
     assert rows[-1]["group"] == "combined" and rows[0]["scenario"] == "baseline"
+
+
+# ----- field scale -----
+def test_well_a_first_mode_with_and_without_the_extra_pi():
+    """0.2257 Hz (published 0.22 Hz); the parameter files' J_c x pi gives 0.158 Hz (docs/field.md)."""
+    from fmu_build.physics.field import Section, first_mode_hz, well_a_sections
+    secs = well_a_sections()
+    assert first_mode_hz(secs, 40) == pytest.approx(0.2257, abs=2e-4)
+    assert abs(first_mode_hz(secs, 20) - first_mode_hz(secs, 160)) < 1e-3 * first_mode_hz(secs, 160)
+    bha, pipe = secs[:6], secs[6]
+    L = sum(s.L for s in bha)
+    Jc = sum(s.L * s.J_p for s in bha) / L
+    with_pi = Section("BHA x pi", L, (32 * Jc) ** 0.25, 0.0, 67e9, 7850.0)
+    assert first_mode_hz((with_pi, pipe), 40) == pytest.approx(0.158, abs=1e-3)
+    assert sum(s.L for s in secs) == pytest.approx(2500.0)
+
+
+def test_field_stick_slip_period_is_the_first_mode(paper):
+    from fmu_build.physics import metrics
+    from fmu_build.physics.field import field_params
+    from fmu_build.physics.simulate import simulate
+    p = field_params(20)
+    r = simulate(p, 40.0, 1e-2, h_max=2e-3)
+    w = metrics.window_metrics(r["time"], r["w_bit"], p.w_ref, 15, 40)
+    assert w["stick_slip"] and w["period"] == pytest.approx(1 / 0.22, rel=0.02)
+
+
+def test_field_scenarios_refused_by_the_master_with_the_reason():
+    from cosim.core.system import SystemConfigError
+    from cosim.rig.layouts import system_from_scenario
+    from cosim.rig.scenario import load
+    with pytest.raises(SystemConfigError, match="uniform string only"):
+        system_from_scenario(load("field_baseline"))
