@@ -213,10 +213,11 @@ def test_master_gives_the_physics_level_numbers(fmudir, tmp_path, name):
 
 
 @pytest.mark.slow
-def test_report_quotes_its_own_numbers(tmp_path):
+@pytest.mark.parametrize("rig", ["paper", "field"])
+def test_report_quotes_its_own_numbers(tmp_path, rig):
     import json
     from cosim.studies.mitigation import report
-    rows = report(tmp_path, log=lambda *a: None, sensing_map=False)
+    rows = report(tmp_path, log=lambda *a: None, sensing_map=False, rig=rig)
     text = (tmp_path / "mitigation.md").read_text()
     saved = json.loads((tmp_path / "mitigation.json").read_text())["rows"]
     assert [r["scenario"] for r in saved] == [r["scenario"] for r in rows]
@@ -227,7 +228,7 @@ def test_report_quotes_its_own_numbers(tmp_path):
         if not r["suppressed"] and r["group"] != "reference":
             assert f"Fails: {r['strategy']}:" in text
     assert (tmp_path / "mitigation_speed.png").stat().st_size > 10000
-    assert rows[-1]["group"] == "combined" and rows[0]["scenario"] == "baseline"
+    assert rows[-1]["group"] == "combined" and rows[0]["scenario"].endswith("baseline")
 
 
 # ----- field scale -----
