@@ -190,7 +190,8 @@ def test_time_to_suppress():
 
 # ----- slow: the master, the study -----
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["triggered_rising_wired_pipe", "triggered_rising_estimate", "td_z_torque_pendulum"])
+@pytest.mark.parametrize("name", ["triggered_rising_wired_pipe", "triggered_rising_estimate", "td_z_torque_pendulum",
+                                  "field_baseline_slip", "field_td_soft_speed_4z"])
 def test_master_gives_the_physics_level_numbers(fmudir, tmp_path, name):
     """Through the FMUs and the master, the same severity per window, stick fraction and switch-on time as the
     physics-level runner, within the reference-trace tolerances (tolerances.toml: severity_atol)."""
@@ -256,9 +257,17 @@ def test_field_stick_slip_period_is_the_first_mode(paper):
     assert w["stick_slip"] and w["period"] == pytest.approx(1 / 0.22, rel=0.02)
 
 
-def test_field_scenarios_refused_by_the_master_with_the_reason():
+def test_steady_slip_start_is_an_equilibrium():
+    from fmu_build.physics.field import field_params
+    r = run_strategy(field_params(20), 0.5, 1e-2, start="slip")
+    np.testing.assert_allclose(r["w_bit"], r["w_td"], atol=1e-9)
+    np.testing.assert_allclose(r["twist"], r["twist"][0], rtol=1e-9)
+    assert r["twist"][0] == pytest.approx(2359.1 / 588.14, rel=1e-3)     # tau_string / k_string
+
+
+def test_slip_start_needs_the_inner_speed_loop():
     from cosim.core.system import SystemConfigError
     from cosim.rig.layouts import system_from_scenario
     from cosim.rig.scenario import load
-    with pytest.raises(SystemConfigError, match="uniform string only"):
-        system_from_scenario(load("field_baseline"))
+    with pytest.raises(SystemConfigError, match="needs layout 'rig'"):
+        system_from_scenario(load("field_baseline_slip"), layout="rig_pi")

@@ -50,8 +50,12 @@ class Layout:
 
 def _common(sc):
     p = sc.params
-    return {"n": p.n, "friction": sc.friction, "h_max": sc.h_max,
-            **{k: getattr(p, k) for k in STRING_PARAMETERS + FRICTION_PARAMETERS}}
+    out = {"n": p.n, "friction": sc.friction, "h_max": sc.h_max, "start": sc.start,
+           **{k: getattr(p, k) for k in STRING_PARAMETERS + FRICTION_PARAMETERS}}
+    for key, name in (("J_elements", "J_el"), ("k_elements", "k_el"), ("b_elements", "b_el")):
+        for i, v in enumerate(getattr(p, key) or ()):    # a non-uniform string: the indexed parameters
+            out[f"{name}[{i + 1}]"] = float(v)
+    return out
 
 
 def _motor(p):
@@ -130,11 +134,9 @@ def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=N
     if len(sc.bit_kind.windows(b)) > 1:
         raise SystemConfigError([f"layout {layout!r} runs one J1 torque window; scenario {sc.name} has "
                                  f"{len(b['windows'])}"])
-    per_element = [k for k in ("J_elements", "k_elements", "b_elements") if getattr(sc.params, k) is not None]
-    if per_element:                             # the plant FMUs take uniform strings only (issue 13: J_el[i] to do)
-        raise SystemConfigError([f"scenario {sc.name} sets {per_element} (parameter set {sc.parameter_set!r}): the "
-                                 "plant FMUs take a uniform string only; run it at physics level "
-                                 "(drillsim mitigation --rig field)"])
+    if sc.start == "slip" and (layout != "rig" or sc.top_drive is not None):
+        raise SystemConfigError([f"scenario {sc.name}: start = 'slip' needs layout 'rig' (the speed loop inside the "
+                                 f"plant holds the steady state), got layout {layout!r}"])
     parts = LAYOUTS[layout].build(sc, build_dir)
     p, plant = sc.params, parts.plant
     bit = {"R_arm": p.R_arm, "k_t": p.k_t, "k_e": p.k_e, "w_ref": p.w_ref, **sc.bit_kind.fmu_parameters(b, sc.stop_time)}

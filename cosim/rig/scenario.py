@@ -22,6 +22,7 @@ level (``fmu_build.physics.simulate``), through the reference solver, and throug
     # triggered: t_arm [s], hold [s], level [N m], direction = "falling" | "rising", threshold [rad/s],
     # sensing (cosim.rig.strategies): sensor = preset, sensor_seed, sensor_period ..., input = "estimate"
     [top_drive]                        # layout "rig_td": kind, impedance, f_s, t_on, gains (cosim.rig.strategies)
+    start = "rest"                     # or "slip": turning at w_ref in steady slip, string pre-twisted
     [windows]                          # named metric windows [t0, t1] [s]
     stick_slip = [12.0, 40.0]
     [system]                           # instead of a layout: any FMUs wired by hand (cosim.core.system)
@@ -116,6 +117,7 @@ class Scenario:
     system: dict | None = None    # an explicit [system] table (any FMUs); overrides layout
     top_drive: dict | None = None  # a [top_drive] table (cosim.rig.strategies): the top-drive controller
     parameter_set: str = "paper"
+    start: str = "rest"            # initial state: "rest" or "slip" (steady slip, string pre-twisted)
 
     @property
     def bit_kind(self) -> BitTorqueKind:
@@ -152,6 +154,7 @@ SCENARIO_SPEC = {
     "algorithm": Key("string", "gauss-seidel", one_of(ALGORITHMS)),
     "system": Key("table", None),
     "top_drive": Key("table", None),
+    "start": Key("string", "rest", one_of(("rest", "slip"))),
 }
 
 
@@ -183,7 +186,8 @@ def parse(data: dict, source="<scenario>") -> Scenario:
     return Scenario(name=v["name"], title=v["title"] or v["name"], stop_time=stop, step=step, output_interval=oi,
                     params=params, friction=v["friction"], paper=v["paper"], bit_torque=bit, windows=windows,
                     h_max=v["h_max"], source=str(source), layout=v["layout"], algorithm=v["algorithm"],
-                    system=v["system"], top_drive=top, parameter_set=v["parameter_set"])
+                    system=v["system"], top_drive=top, parameter_set=v["parameter_set"],
+                    start=v["start"])
 
 
 def _parse_bit_torque(bit, problems):

@@ -120,4 +120,4 @@ def uses_strategy_models(sc) -> bool:
     b = sc.bit_torque
     sensed = b.get("kind") == "triggered" and (b.get("sensor", "ideal") != "ideal" or b.get("input") == "estimate"
                                                 or any(b.get(f"sensor_{k}") for k in _OVERRIDES))
-    return bool(sensed or sc.top_drive is not None or sc.parameter_set != "paper")
+    return bool(sensed or sc.top_drive is not None or sc.parameter_set != "paper" or sc.start != "rest")

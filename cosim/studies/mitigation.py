@@ -96,8 +96,9 @@ RIGS = {
 def run_physics(sc):
     """Run a scenario's strategy with the fast stepper; (result dict, the J1 controller)."""
     bit = sc.bit_controller()
-    r = run_strategy(sc.params, sc.stop_time, sc.step, bit=bit, top_drive=top_drive_controller(sc.top_drive, sc.params),
-                     observer=observer(sc), friction=sc.friction, h_max=sc.h_max, every=sc.every)
+    td = top_drive_controller(sc.top_drive, sc.params)
+    r = run_strategy(sc.params, sc.stop_time, sc.step, bit=bit, top_drive=td, observer=observer(sc),
+                     friction=sc.friction, h_max=sc.h_max, every=sc.every, start=sc.start)
     return r, bit
 
 

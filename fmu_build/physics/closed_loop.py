@@ -13,6 +13,7 @@ import math
 import numpy as np
 
 from .controllers import bit_motor_voltage
+from .initial import steady_slip
 from .integrator import Stepper, U_TAU_EXT, U_V_BM, U_V_TD, U_W_REF
 from .simulate import SIGNALS
 
@@ -20,18 +21,23 @@ __all__ = ["run_strategy"]
 
 
 def run_strategy(p, stop_time, h, bit=None, top_drive=None, observer=None, friction="sampaio_weber",
-                 h_max=2e-3, every=1):
+                 h_max=2e-3, every=1, start="rest"):
     """Run from rest to ``stop_time`` [s]; dict of arrays (the ``simulate`` signals plus ``tau_cmd``,
     ``w_bit_meas`` what the J1 controller saw, ``w_bit_hat`` the estimate (nan without one) and ``v_bm``).
 
     ``bit``: ``peek/commit(t, w_bit, w_td)`` (a controller, or a ``sensing.SensedController``);
     ``top_drive``: a ``topdrive.TopDriveController`` (None: the stepper's continuous PI);
-    ``observer``: an ``estimation.BitSpeedObserver`` whose estimate replaces w_bit at the J1 controller."""
+    ``observer``: an ``estimation.BitSpeedObserver`` whose estimate replaces w_bit at the J1 controller;
+    ``start``: "rest" or "slip" (``initial.steady_slip``)."""
     n = int(round(stop_time / h))
     if not math.isclose(n * h, stop_time, rel_tol=1e-9):
         raise ValueError(f"stop_time {stop_time} s is not a whole multiple of the step {h} s")
     st = Stepper(p, with_pi=top_drive is None, friction=friction, h_max=min(h_max, h))
     st.u[U_W_REF] = p.w_ref
+    if start == "slip":
+        if top_drive is not None:
+            raise ValueError("start = 'slip' needs the stepper's own PI (no top_drive controller)")
+        steady_slip(st)
     names = ("time", *SIGNALS, "tau_cmd", "w_bit_meas", "w_bit_hat", "v_bm")
     rec = {k: np.empty(n // every + 1) for k in names}
     j = 0

@@ -4,11 +4,13 @@ run, full state capture)."""
 from __future__ import annotations
 
 from fmu_build.physics.friction import FRICTION_LAWS, is_stuck
-from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD, Stepper
+from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD, U_W_REF, Stepper
 from fmu_build.physics.params import FRICTION_PARAMETERS, PARAMETER_SETS, ParameterError, unit_of
 from fmu_build.slaves.base import SlaveBase, Var
 
-__all__ = ["PAPER", "plant_parameters", "PlantSlave"]
+__all__ = ["PAPER", "plant_parameters", "element_parameters", "PlantSlave", "N_EL_MAX"]
+
+N_EL_MAX = 100   # indexed per-element parameters J_el[1..N_EL_MAX] (an FMU's variables are fixed at build time)
 
 PAPER = PARAMETER_SETS["paper"]
 _DESC = {
@@ -37,6 +39,22 @@ def plant_parameters(names):
     out.append(Var("h_max", "parameter", 2e-3, "s", "largest internal step of the integrator (2 ms meets every "
                  "reference tolerance; communication steps below it are integrated in one internal step)",
                  rule=("gt", 0)))
+    return out
+
+
+def element_parameters():
+    """Per-DOF inertias J_el[1..] and per-element stiffness k_el[1..] and damping b_el[1..] (bit first), indexed
+    scalars so that any FMI tool can set up a non-uniform string (issue 13). All 0 (the default): the uniform
+    string of the scalar parameters. Otherwise the first n (J_el) and n - 1 (k_el, b_el) entries are the string
+    and the rest must stay 0. ``start``: 'rest', or 'slip' (turning at w_ref in steady slip, string pre-twisted,
+    fmu_build/physics/initial.py)."""
+    out = []
+    for name, unit, what in (("J_el", "kg.m2", "inertia of DOF"), ("k_el", "N.m/rad", "stiffness of element"),
+                             ("b_el", "N.m.s/rad", "damping of element")):
+        out += [Var(f"{name}[{i}]", "parameter", 0.0, unit, f"{what} {i} from the bit (0: uniform string)",
+                    rule=("ge", 0)) for i in range(1, N_EL_MAX + 1)]
+    out.append(Var("start", "parameter", "rest", "", "initial state: 'rest', or 'slip' (steady slip at w_ref "
+                   "with the string pre-twisted)", rule=("in", ("rest", "slip"))))
     return out
 
 
@@ -98,9 +116,24 @@ class PlantSlave(SlaveBase):
     def rig_params(self, **extra):
         vals = {k: getattr(self, k) for k in self.PARAMS}
         try:
-            return PAPER.with_(n=int(self.n), N_f=self.N_f, **vals, **extra)
+            return PAPER.with_(n=int(self.n), N_f=self.N_f, **vals, **self._elements(), **extra)
         except ParameterError as e:
             raise ValueError(str(e)) from None
+
+    def _elements(self):
+        """{J_elements, k_elements, b_elements} from the indexed parameters, or {} when all are 0."""
+        if "J_el[1]" not in self.__dict__:
+            return {}
+        n, out = int(self.n), {}
+        for name, key, size in (("J_el", "J_elements", n), ("k_el", "k_elements", n - 1),
+                                ("b_el", "b_elements", n - 1)):
+            vals = [getattr(self, f"{name}[{i}]") for i in range(1, N_EL_MAX + 1)]
+            if not any(vals):
+                continue
+            if size > N_EL_MAX or any(vals[size:]):
+                raise ValueError(f"{name}: n = {n} needs entries 1..{size} (at most {N_EL_MAX}) and the rest 0")
+            out[key] = tuple(vals[:size])
+        return out
 
     def stepper_options(self):
         return {}
@@ -108,6 +141,12 @@ class PlantSlave(SlaveBase):
     def setup(self):
         self.stepper = Stepper(self.rig_params(), friction=self.friction, h_max=self.h_max,
                                **self.stepper_options())
+        if getattr(self, "start", "rest") == "slip":
+            from fmu_build.physics.initial import steady_slip
+            self.stepper.N_f = self.N_f
+            if hasattr(self, "w_ref"):
+                self.stepper.u[U_W_REF] = self.w_ref
+            steady_slip(self.stepper, getattr(self, "w_ref", None))
         self._tuned = self._friction_values()
         self._bind_outputs()
 
