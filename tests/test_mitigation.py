@@ -159,12 +159,12 @@ def test_observer_and_top_drive_slaves_equal_the_physics(paper):
         assert o.do_step(k * h, h) and c.do_step(k * h, h)
     saved = c.internal_state(), o.internal_state()
     assert c.do_step(1.0, h) and o.do_step(1.0, h)
-    after = c.ctrl.x_i, list(o.obs.z)
+    after = c.ctrl.x_i, list(o.obs.obs.z)
     c.set_internal_state(saved[0])
     o.set_internal_state(saved[1])
     assert c.do_step(1.0, h) and o.do_step(1.0, h)
-    assert (c.ctrl.x_i, list(o.obs.z)) == after
-    assert o.do_step(1.01, 2e-2) and o.obs.h == 2e-2           # another step: the filter is redesigned for it
+    assert (c.ctrl.x_i, list(o.obs.obs.z)) == after
+    assert o.do_step(1.01, 2e-2) and o.obs.obs.h == 2e-2           # another step: the filter is redesigned for it
 
 
 # ----- scenario keys -----
@@ -190,7 +190,8 @@ def test_time_to_suppress():
 
 # ----- slow: the master, the study -----
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["triggered_rising_wired_pipe", "triggered_rising_estimate", "td_z_torque_pendulum",
+@pytest.mark.parametrize("name", ["triggered_rising_wired_pipe", "triggered_rising_estimate",
+                                  "triggered_rising_estimate_noisy", "td_z_torque_pendulum",
                                   "field_baseline_slip", "field_td_soft_speed_4z"])
 def test_master_gives_the_physics_level_numbers(fmudir, tmp_path, name):
     """Through the FMUs and the master, the same severity per window, stick fraction and switch-on time as the
@@ -203,14 +204,21 @@ def test_master_gives_the_physics_level_numbers(fmudir, tmp_path, name):
     from fmu_build.physics import metrics
     tol = tomllib.loads((Path(__file__).parents[1] / "cosim/rig/reference/tolerances.toml").read_text())["features"]
     sc = load(name)
-    r, summary = run_scenario(name, out=tmp_path, build_dir=fmudir, plots=False, progress=False, log=lambda *a: None)
+    r, summary = run_scenario(name, out=tmp_path, build_dir=fmudir, plots=False, progress=False, log=lambda *a: None,
+                              keep=True)
     assert r.success, r.message
     phys, bit = run_physics(sc)
+    if getattr(bit, "t_on", None) is not None:          # the J1 torque switched on in the same step
+        d = r.outputs["data"]
+        t_on = d["time"][np.argmax(d["bit.active"] > 0)]
+        assert t_on == pytest.approx(bit.t_on, abs=1.01 * sc.step)
     for k, (a, b) in sc.windows.items():
         ours = metrics.window_metrics(phys["time"], phys["w_bit"], sc.params.w_ref, a, b)
         theirs = summary["windows"][k]
         assert theirs["severity"] == pytest.approx(ours["severity"], abs=tol["severity_atol"]), k
-        assert theirs["stick_fraction"] == pytest.approx(ours["stick_fraction"], abs=0.01), k
+        # in stick-slip the trajectories part after a while (compared by features): the stick fraction to 0.03
+        atol = 0.03 if ours["stick_slip"] else 0.01
+        assert theirs["stick_fraction"] == pytest.approx(ours["stick_fraction"], abs=atol), k
 
 
 @pytest.mark.slow

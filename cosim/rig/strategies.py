@@ -3,7 +3,8 @@
 - Sensing, in ``[bit_torque]`` of kind ``triggered``: ``sensor`` (a preset of ``SENSOR_PRESETS``, default
   ``"ideal"``), ``sensor_seed``, overrides ``sensor_period`` [s], ``sensor_sigma`` [rad/s], ``sensor_quantum``
   [rad/s], ``sensor_delay`` [s]; ``input = "estimate"`` feeds the trigger the BitSpeedObserver's estimate from
-  surface measurements instead (the sensor is then ideal).
+  surface measurements instead (the sensor is then ideal), with ``surface_sigma_w`` [rad/s] and
+  ``surface_sigma_tau`` [N m] of noise on the top-drive speed and torque (seeded by ``sensor_seed``).
 - ``[top_drive]``: ``kind`` (a key of ``TOP_DRIVE_CONTROLLERS``), ``impedance`` (``"string"``: J_p sqrt(G rho),
   ``"pendulum"``: sqrt(k_string J_bit), or a number [N m s/rad]), ``f_s`` stick-slip frequency [Hz] of the tuning
   rules, ``t_on`` [s] when it takes over from the stiff PI, and gain overrides ``K_p``, ``K_i``, ``torque_gain``,
@@ -12,7 +13,7 @@
 from __future__ import annotations
 
 from fmu_build.physics.controllers import BIT_CONTROLLERS
-from fmu_build.physics.estimation import BitSpeedObserver
+from fmu_build.physics.estimation import BitSpeedObserver, NoisySurface
 from fmu_build.physics.params import MOTOR_PARAMETERS, STRING_PARAMETERS
 from fmu_build.physics.sensing import SENSOR_PRESETS, SensedController, sensor_from
 from fmu_build.physics.topdrive import (TOP_DRIVE_CONTROLLERS, make_top_drive, pendulum_impedance,
@@ -33,6 +34,8 @@ SENSING_KEYS = {
     "sensor_seed": Key("integer", 0, integer_at_least(0)),
     **{f"sensor_{k}": Key("number", None, non_negative) for k in _OVERRIDES},
     "input": Key("string", "measured", one_of(("measured", "estimate"))),
+    "surface_sigma_w": Key("number", 0.0, non_negative, "estimate: noise on w_td [rad/s]"),
+    "surface_sigma_tau": Key("number", 0.0, non_negative, "estimate: noise on tau_td [N m]"),
 }
 
 TOP_DRIVE_KEYS = {
@@ -95,9 +98,12 @@ def top_drive_parts(sc, build_dir):
 
 def observer(sc):
     """The physics-level bit-speed observer of a scenario (trigger input ``estimate``), or None."""
-    if sc.bit_torque.get("input") != "estimate":
+    b = sc.bit_torque
+    if b.get("input") != "estimate":
         return None
-    return BitSpeedObserver(sc.params, sc.step)
+    sw, st = b.get("surface_sigma_w", 0.0), b.get("surface_sigma_tau", 0.0)
+    obs = BitSpeedObserver(sc.params, sc.step, r_w=max(1e-6, sw ** 2), r_tau=st ** 2)
+    return NoisySurface(obs, sw, st, b.get("sensor_seed", 0)) if (sw or st) else obs
 
 
 def observer_source(parts, sc, build_dir):
@@ -106,8 +112,15 @@ def observer_source(parts, sc, build_dir):
     if sc.bit_torque.get("input") != "estimate":
         return f"{parts.plant}.w_bit"
     p, plant = sc.params, parts.plant
-    par = {"n": p.n, "bm_model": p.bm_model, "h": sc.step,
+    b = sc.bit_torque
+    sw = b.get("surface_sigma_w", 0.0)
+    st = b.get("surface_sigma_tau", 0.0)
+    par = {"n": p.n, "bm_model": p.bm_model, "h": sc.step, "r_w": max(1e-6, sw ** 2), "r_tau": st ** 2,
+           "sigma_w": sw, "sigma_tau": st, "seed": b.get("sensor_seed", 0),
            **{k: getattr(p, k) for k in STRING_PARAMETERS + MOTOR_PARAMETERS}}
+    for key, name in (("J_elements", "J_el"), ("k_elements", "k_el"), ("b_elements", "b_el")):
+        for i, v in enumerate(getattr(p, key) or ()):
+            par[f"{name}[{i + 1}]"] = float(v)
     parts.instances["obs"] = Component("obs", fmu_path("BitSpeedObserver", build_dir), 1, par)
     parts.connections += [Connection(f"{plant}.{v}", f"obs.{v}") for v in ("phi_td", "w_td", "tau_td")]
     parts.record.append("obs.w_bit_hat")

@@ -49,6 +49,7 @@ STRATEGIES = [
     ("triggered, wired drill pipe (50 Hz)", "bit torque", "triggered_rising_wired_pipe"),
     ("triggered, mud pulse (1 per 10 s)", "bit torque", "triggered_rising_mud_pulse"),
     ("triggered, surface estimate (Kalman)", "bit torque", "triggered_rising_estimate"),
+    ("triggered, estimate from noisy surface sensors", "bit torque", "triggered_rising_estimate_noisy"),
     ("stiff PI (TopDriveController, 1 ms)", "top drive", "td_stiff_pi"),
     ("SoftTorque, Z of the string", "top drive", "td_soft_torque"),
     ("SoftSpeed, Z of the string", "top drive", "td_soft_speed"),

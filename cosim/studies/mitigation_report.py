@@ -81,9 +81,8 @@ def findings(rows):
     for r in bad:
         lines.append(f"- Fails: {r['strategy']}: severity {r['severity']:.3g}, stick fraction "
                      f"{r['stick_fraction']:.3f}, mean bit speed {r['w_bit_mean']:.3g} rad/s.")
-    est = next((r for r in rows if "estimate_rms" in r), None)
-    if est:
-        lines.append(f"- The surface estimate's error against the true bit speed (t >= 1 s): rms "
+    for est in (r for r in rows if "estimate_rms" in r):
+        lines.append(f"- {est['strategy']}: the estimate's error against the true bit speed (t >= 1 s): rms "
                      f"{est['estimate_rms']:.3g} rad/s, max {est['estimate_max']:.3g} rad/s; its trigger fired at "
                      f"{_fmt(est['t_on'], 4)} s.")
     return "\n".join(lines)

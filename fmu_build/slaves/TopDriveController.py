@@ -5,7 +5,8 @@
 
 stiff PI: torque_gain = 0; SoftTorque: torque_gain = 1/Z on the motor torque; SoftSpeed: K_p ~ Z,
 K_i = J_td w_s^2; Z-Torque: torque_gain = 0.25/Z, f_hp = 0.05 Hz, inertia_comp true (docs/mitigation.md).
-Before t_on it is the stiff PI (K_p0, K_i0) and switches bumplessly at t_on. Inputs: u_s [rad/s] set-point,
+Before t_on it is the stiff PI (K_p0, K_i0) and switches bumplessly at t_on. A step from t uses the inputs the
+output at t was computed from (a Gauss-Seidel host sets them to their t + h values before the step). Inputs: u_s [rad/s] set-point,
 w_td [rad/s], tau_td [N m] (the motor torque k_t i_td). Output v [V] depends directly on w_td and tau_td.
 """
 from fmu_build.physics.params import PARAMETER_SETS
@@ -55,6 +56,7 @@ class TopDriveController(SlaveBase):
         if not hasattr(self, "_t"):
             self._t = 0.0
         self._h = None
+        self._seen = None
         p = PAPER.with_(J_td=self.J_td, R_arm=self.R_arm, k_t=self.k_t, k_e=self.k_e, v_max=self.v_max)
         self.ctrl = _Ctrl(self.K_p, self.K_i, p, torque_gain=self.torque_gain, f_hp=self.f_hp,
                           inertia_comp=bool(self.inertia_comp), kind=self.kind, t_on=self.t_on, K_p0=self.K_p0,
@@ -63,6 +65,7 @@ class TopDriveController(SlaveBase):
     def out_v(self):
         if not self._ready:
             return 0.0
+        self._seen = (self._t, self.u_s, self.w_td, self.tau_td)
         return self.ctrl.output(self._t, self.u_s, self.w_td, self.tau_td, self._h or 1.0)
 
     def out_tau_cmd(self):
@@ -72,14 +75,18 @@ class TopDriveController(SlaveBase):
         return self.ctrl.w_cmd if self._ready else 0.0
 
     def step(self, t, h):
-        self.ctrl.update(t, self.u_s, self.w_td, self.tau_td, h)
-        self._t, self._h = t + h, h
+        u = (self.u_s, self.w_td, self.tau_td)
+        if self._seen is not None and abs(self._seen[0] - t) <= 1e-9 * max(1.0, abs(t)):
+            u = self._seen[1:]      # the inputs the output at t was computed from (a Gauss-Seidel host sets them
+        self.ctrl.update(t, *u, h)  # again, to their t + h values, before this step)
+        self._t, self._h, self._seen = t + h, h, None
 
     def internal_state(self):
         return {"t": self._t, "h": self._h, "ctrl": self.ctrl.get_state(), "tau_cmd": self.ctrl.tau_cmd,
-                "w_cmd": self.ctrl.w_cmd}
+                "w_cmd": self.ctrl.w_cmd, "seen": self._seen}
 
     def set_internal_state(self, s):
         self._t, self._h = s["t"], s["h"]
+        self._seen = tuple(s["seen"]) if s["seen"] else None
         self.ctrl.set_state(s["ctrl"])
         self.ctrl.tau_cmd, self.ctrl.w_cmd = s["tau_cmd"], s["w_cmd"]
