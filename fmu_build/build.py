@@ -41,7 +41,7 @@ def _default_dir() -> Path:
 
 DEFAULT_DIR = _default_dir()
 FMU_NAMES = ("DrillingRig", "DrillString", "DCMotor", "SpeedController", "BitTorqueController")
-FMU_NAMES += ("TopDriveController", "BitSpeedObserver")   # issue 13: mitigation strategies
+FMU_NAMES += ("TopDriveController", "BitSpeedObserver", "DrillingRigN")   # issue 13: mitigation, field rig
 
 
 def _package_copy(tmp: Path) -> Path:

@@ -1,6 +1,7 @@
 """Layouts: the ways a scenario's rig is cut into our FMUs, registered by name in :data:`LAYOUTS`.
 
-- ``rig``: DrillingRig (the top drive's speed loop inside) + BitTorqueController.
+- ``rig``: DrillingRig (the top drive's speed loop inside) + BitTorqueController. In the rig layouts the plant is
+  DrillingRigN (indexed J_el[i], k_el[i], b_el[i], start) for a non-uniform string or a steady-slip start.
 - ``rig_pi``: DrillingRig (speed_loop false) + SpeedController + BitTorqueController.
 - ``rig_td``: DrillingRig (speed_loop false) + TopDriveController (the scenario's ``[top_drive]``, issue 13) +
   BitTorqueController.
@@ -50,10 +51,21 @@ class Layout:
 
 def _common(sc):
     p = sc.params
-    out = {"n": p.n, "friction": sc.friction, "h_max": sc.h_max, "start": sc.start,
-           **{k: getattr(p, k) for k in STRING_PARAMETERS + FRICTION_PARAMETERS}}
+    return {"n": p.n, "friction": sc.friction, "h_max": sc.h_max,
+            **{k: getattr(p, k) for k in STRING_PARAMETERS + FRICTION_PARAMETERS}}
+
+
+def _non_uniform(sc) -> bool:
+    """A non-uniform string or a steady-slip start: the plant is DrillingRigN (issue 13)."""
+    p = sc.params
+    return sc.start != "rest" or any(getattr(p, k) is not None for k in ("J_elements", "k_elements", "b_elements"))
+
+
+def _elements(sc):
+    """DrillingRigN's indexed parameters J_el[i], k_el[i], b_el[i] and start for the scenario's string."""
+    out = {"start": sc.start}
     for key, name in (("J_elements", "J_el"), ("k_elements", "k_el"), ("b_elements", "b_el")):
-        for i, v in enumerate(getattr(p, key) or ()):    # a non-uniform string: the indexed parameters
+        for i, v in enumerate(getattr(sc.params, key) or ()):
             out[f"{name}[{i + 1}]"] = float(v)
     return out
 
@@ -68,9 +80,10 @@ def _pi(p):
 
 def _rig(sc, build_dir, speed_loop):
     p = sc.params
-    inst = {"rig": Component("rig", fmu_path("DrillingRig", build_dir), 1,
+    n_u = _non_uniform(sc)
+    inst = {"rig": Component("rig", fmu_path("DrillingRigN" if n_u else "DrillingRig", build_dir), 1,
                              {**_common(sc), **_motor(p), "bm_model": p.bm_model, "speed_loop": speed_loop,
-                              "kp": p.kp, "ki": p.ki, "v_max": p.v_max})}
+                              "kp": p.kp, "ki": p.ki, "v_max": p.v_max, **(_elements(sc) if n_u else {})})}
     conns = [Connection("bit.tau", "rig.tau_ext") if p.bm_model == "ideal" else Connection("bit.v", "rig.v_bm")]
     sigs = [Signal("rig.w_ref", "constant", {"value": p.w_ref})]
     if not speed_loop:
@@ -134,6 +147,9 @@ def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=N
     if len(sc.bit_kind.windows(b)) > 1:
         raise SystemConfigError([f"layout {layout!r} runs one J1 torque window; scenario {sc.name} has "
                                  f"{len(b['windows'])}"])
+    if layout == "components" and _non_uniform(sc):
+        raise SystemConfigError([f"scenario {sc.name}: a non-uniform string or start = 'slip' needs the DrillingRigN "
+                                 "plant (layouts rig, rig_pi, rig_td), not layout 'components'"])
     if sc.start == "slip" and (layout != "rig" or sc.top_drive is not None):
         raise SystemConfigError([f"scenario {sc.name}: start = 'slip' needs layout 'rig' (the speed loop inside the "
                                  f"plant holds the steady state), got layout {layout!r}"])

@@ -10,7 +10,7 @@ unstable at any practical communication step.
 from fmu_build.physics.integrator import U_TAU_EXT, U_TAU_TD
 from fmu_build.slaves.base import Var
 from fmu_build.physics.params import FRICTION_PARAMETERS, STRING_PARAMETERS
-from fmu_build.slaves.plant import PAPER, PlantSlave, element_parameters, kinematic_outputs, plant_parameters
+from fmu_build.slaves.plant import PAPER, PlantSlave, kinematic_outputs, plant_parameters
 
 
 class DrillString(PlantSlave):
@@ -23,7 +23,6 @@ class DrillString(PlantSlave):
         Var("N_f", "input", float(PAPER.N_f), "N", "normal force on the bit (weight on bit)", rule=("ge", 0)),
         *kinematic_outputs(),
         *plant_parameters(STRING_PARAMETERS + FRICTION_PARAMETERS),
-        *element_parameters(),
     )
 
     def rig_params(self):

@@ -13,7 +13,7 @@ sampled speed loop with the paper's gains needs a communication step <= 1 ms (do
 from fmu_build.physics.integrator import U_TAU_EXT, U_V_BM, U_V_TD, U_W_REF
 from fmu_build.slaves.base import Var
 from fmu_build.physics.params import FRICTION_PARAMETERS, MOTOR_PARAMETERS, STRING_PARAMETERS
-from fmu_build.slaves.plant import PAPER, PlantSlave, element_parameters, kinematic_outputs, plant_parameters, state_output
+from fmu_build.slaves.plant import PAPER, PlantSlave, kinematic_outputs, plant_parameters, state_output
 
 
 class DrillingRig(PlantSlave):
@@ -40,7 +40,6 @@ class DrillingRig(PlantSlave):
         Var("kp", "parameter", float(PAPER.kp), "V.s/rad", "internal speed loop: proportional gain", rule=("ge", 0)),
         Var("ki", "parameter", float(PAPER.ki), "V/rad", "internal speed loop: integral gain", rule=("ge", 0)),
         Var("v_max", "parameter", float(PAPER.v_max), "V", "internal speed loop: voltage limit", rule=("gt", 0)),
-        *element_parameters(),
     )
 
     def rig_params(self):

@@ -44,7 +44,7 @@ def plant_parameters(names):
 
 def element_parameters():
     """Per-DOF inertias J_el[1..] and per-element stiffness k_el[1..] and damping b_el[1..] (bit first), indexed
-    scalars so that any FMI tool can set up a non-uniform string (issue 13). All 0 (the default): the uniform
+    scalars so that any FMI tool can set up a non-uniform string (issue 13; the DrillingRigN FMU). All 0 (the default): the uniform
     string of the scalar parameters. Otherwise the first n (J_el) and n - 1 (k_el, b_el) entries are the string
     and the rest must stay 0. ``start``: 'rest', or 'slip' (turning at w_ref in steady slip, string pre-twisted,
     fmu_build/physics/initial.py)."""
