@@ -32,6 +32,7 @@ CASES = {
     "SpeedController": (2.0, 0.001, [(0.0, {"u_s": 2.0, "u_m": 0.0}), (2.0, {"u_s": 2.0, "u_m": 3.0})], ["y"]),
     "BitTorqueController": (40.0, 0.01, [(0.0, {"w_bit": 0.0, "w_td": 2.0}), (40.0, {"w_bit": 4.0, "w_td": 2.0})],
                             ["tau", "v"]),
+    "DrillingRigN": (2.0, 0.01, [(0.0, {"v_bm": 0.0}), (2.0, {"v_bm": 0.0})], ["w_td", "w_bit", "twist", "tau_td"]),
     "TopDriveController": (2.0, 0.001, [(0.0, {"u_s": 2.0, "w_td": 0.0, "tau_td": 0.0}),
                                         (2.0, {"u_s": 2.0, "w_td": 3.0, "tau_td": 4.0})], ["v", "tau_cmd"]),
     "BitSpeedObserver": (2.0, 0.01, [(0.0, {"phi_td": 0.0, "w_td": 0.0, "tau_td": 0.0}),
