@@ -47,6 +47,7 @@ def _default_dir() -> Path:
 
 DEFAULT_DIR = _default_dir()
 FMU_NAMES = ("DrillingRig", "DrillString", "DCMotor", "SpeedController", "BitTorqueController")
+FMU_NAMES += ("TopDriveController", "BitSpeedObserver", "DrillingRigN")   # issue 13: mitigation, field rig
 
 
 # What an FMU's own package holds: the code its slave imports (the build script and the adapter's C source stay

@@ -1,7 +1,10 @@
 """Layouts: the ways a scenario's rig is cut into our FMUs, registered by name in :data:`LAYOUTS`.
 
-- ``rig``: DrillingRig (the top drive's speed loop inside) + BitTorqueController.
+- ``rig``: DrillingRig (the top drive's speed loop inside) + BitTorqueController. In the rig layouts the plant is
+  DrillingRigN (indexed J_el[i], k_el[i], b_el[i], start) for a non-uniform string or a steady-slip start.
 - ``rig_pi``: DrillingRig (speed_loop false) + SpeedController + BitTorqueController.
+- ``rig_td``: DrillingRig (speed_loop false) + TopDriveController (the scenario's ``[top_drive]``, issue 13) +
+  BitTorqueController.
 - ``components``: DrillString + DCMotor (top drive) + DCMotor (J1 motor) + SpeedController +
   BitTorqueController: the motor/shaft cut of the Modelica Standard Library's rotational examples (one side
   outputs speed, the other returns torque, so every connection is output -> input).
@@ -52,6 +55,21 @@ def _common(sc):
             **{k: getattr(p, k) for k in STRING_PARAMETERS + FRICTION_PARAMETERS}}
 
 
+def _non_uniform(sc) -> bool:
+    """A non-uniform string or a steady-slip start: the plant is DrillingRigN (issue 13)."""
+    p = sc.params
+    return sc.start != "rest" or any(getattr(p, k) is not None for k in ("J_elements", "k_elements", "b_elements"))
+
+
+def _elements(sc):
+    """DrillingRigN's indexed parameters J_el[i], k_el[i], b_el[i] and start for the scenario's string."""
+    out = {"start": sc.start}
+    for key, name in (("J_elements", "J_el"), ("k_elements", "k_el"), ("b_elements", "b_el")):
+        for i, v in enumerate(getattr(sc.params, key) or ()):
+            out[f"{name}[{i + 1}]"] = float(v)
+    return out
+
+
 def _motor(p):
     return {k: getattr(p, k) for k in MOTOR_PARAMETERS}
 
@@ -62,9 +80,10 @@ def _pi(p):
 
 def _rig(sc, build_dir, speed_loop):
     p = sc.params
-    inst = {"rig": Component("rig", fmu_path("DrillingRig", build_dir), 1,
+    n_u = _non_uniform(sc)
+    inst = {"rig": Component("rig", fmu_path("DrillingRigN" if n_u else "DrillingRig", build_dir), 1,
                              {**_common(sc), **_motor(p), "bm_model": p.bm_model, "speed_loop": speed_loop,
-                              "kp": p.kp, "ki": p.ki, "v_max": p.v_max})}
+                              "kp": p.kp, "ki": p.ki, "v_max": p.v_max, **(_elements(sc) if n_u else {})})}
     conns = [Connection("bit.tau", "rig.tau_ext") if p.bm_model == "ideal" else Connection("bit.v", "rig.v_bm")]
     sigs = [Signal("rig.w_ref", "constant", {"value": p.w_ref})]
     if not speed_loop:
@@ -105,7 +124,22 @@ LAYOUTS = {
     "rig_pi": Layout("DrillingRig + SpeedController (sampled PI outside) + BitTorqueController",
                      lambda sc, d: _rig(sc, d, speed_loop=False)),
     "components": Layout("DrillString + 2 DCMotor + SpeedController + BitTorqueController", _components),
+    "rig_td": Layout("DrillingRig + TopDriveController (the scenario's [top_drive]) + BitTorqueController",
+                     lambda sc, d: _rig_td(sc, d)),
 }
+
+
+def _rig_td(sc, build_dir):
+    from .strategies import top_drive_parts
+    parts = _rig(sc, build_dir, speed_loop=False)
+    del parts.instances["pi"]
+    inst, conns, sigs = top_drive_parts(sc, build_dir)
+    parts.instances["td"] = inst
+    parts.connections = [c for c in parts.connections if "pi" not in (c.src.split(".")[0], c.dst.split(".")[0])] \
+        + conns
+    parts.signals = [s for s in parts.signals if s.dst.split(".")[0] != "pi"] + sigs
+    parts.record += ["td.tau_cmd", "td.w_cmd", "td.v"]
+    return parts
 
 
 def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=None, step_multiples=None) -> System:
@@ -117,12 +151,21 @@ def system_from_scenario(sc, layout=None, algorithm=None, step=None, build_dir=N
     if len(sc.bit_kind.windows(b)) > 1:
         raise SystemConfigError([f"layout {layout!r} runs one J1 torque window; scenario {sc.name} has "
                                  f"{len(b['windows'])}"])
+    if layout == "components" and _non_uniform(sc):
+        raise SystemConfigError([f"scenario {sc.name}: a non-uniform string or start = 'slip' needs the DrillingRigN "
+                                 "plant (layouts rig, rig_pi, rig_td), not layout 'components'"])
+    if sc.start == "slip" and (layout != "rig" or sc.top_drive is not None):
+        raise SystemConfigError([f"scenario {sc.name}: start = 'slip' needs layout 'rig' (the speed loop inside the "
+                                 f"plant holds the steady state), got layout {layout!r}"])
     parts = LAYOUTS[layout].build(sc, build_dir)
     p, plant = sc.params, parts.plant
     bit = {"R_arm": p.R_arm, "k_t": p.k_t, "k_e": p.k_e, "w_ref": p.w_ref, **sc.bit_kind.fmu_parameters(b, sc.stop_time)}
     parts.instances["bit"] = Component("bit", fmu_path("BitTorqueController", build_dir), 1, bit)
     if bit["mode"] == "triggered":              # the timed form measures nothing: no connections to feed it
-        parts.connections += [Connection(f"{plant}.w_bit", "bit.w_bit"), Connection(f"{plant}.w_td", "bit.w_td")]
+        from .strategies import observer_source
+        parts.connections += [Connection(observer_source(parts, sc, build_dir), "bit.w_bit"),
+                              Connection(f"{plant}.w_td", "bit.w_td")]
+        parts.record.append("bit.w_bit_meas")
     parts.signals.append(Signal(f"{plant}.N_f", "constant", {"value": p.N_f}))
     for n, m in (step_multiples or {}).items():
         if n not in parts.instances:

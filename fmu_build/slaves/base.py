@@ -58,6 +58,7 @@ UNITS = {
     "V/rad": dict(kg=1, m=2, s=-3, A=-1, rad=-1), "s/rad": dict(s=1, rad=-1),
     # rates of inputs (the input-derivative slots der_<input>, see derivative_slot)
     "V/s": dict(kg=1, m=2, s=-4, A=-1), "N.m/s": dict(kg=1, m=2, s=-3), "N/s": dict(kg=1, m=1, s=-3),
+    "Hz": dict(s=-1), "rad/(N.m.s)": dict(kg=-1, m=-2, s=1, rad=1),
 }
 
 _CAUS = {"input": Fmi2Causality.input, "output": Fmi2Causality.output, "parameter": Fmi2Causality.parameter,
