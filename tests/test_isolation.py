@@ -55,10 +55,11 @@ os._exit(0)
 def test_circuit_covers_every_ordered_pair():
     seq = circuit(list(FMU_NAMES))
     pairs = list(zip(seq, seq[1:]))
-    assert len(pairs) == 20 and len(set(pairs)) == 20 and all(a != b for a, b in pairs)
+    n = len(FMU_NAMES) * (len(FMU_NAMES) - 1)
+    assert len(pairs) == n and len(set(pairs)) == n and all(a != b for a, b in pairs)
 
 
-def test_all_20_ordered_pairs_with_fmpy_simulate_fmu_in_one_process(fmus):
+def test_every_ordered_pair_with_fmpy_simulate_fmu_in_one_process(fmus):
     """fmpy.simulate_fmu on each FMU after each other one (fresh extractions, one process): every run works and
     gives the result of that FMU's first run (before: ImportError from the first FMU's deleted folder)."""
     seq = circuit(list(FMU_NAMES))
