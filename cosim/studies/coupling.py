@@ -40,24 +40,8 @@ def _one(sc, layout, alg, h, build_dir, ref, t_end, input_derivatives=False):
     s.record = [r for r in s.record if r.endswith((".w_bit", ".w_td"))]
     mem = MemoryWriter()
     r = run(s, writers=[mem])
-    row = {"layout": layout, "algorithm": alg, "step": h, "wall_s": r.wall_s, "ok": r.success,
-           "input_derivatives": bool(input_derivatives)}
-    d = mem.data()
-    t = d["time"]
-    w_ref = sc.params.w_ref
-    wb = next(v for k, v in d.items() if k.endswith(".w_bit"))
-    wt = next(v for k, v in d.items() if k.endswith(".w_td"))
-    stable = r.success and np.all(np.isfinite(wt)) and np.max(np.abs(wt[t > 1.0] - w_ref)) < 1.0   # after start-up
-    row["stable"] = bool(stable)
-    if stable:
-        rt, rwb = ref["time"], ref["w_bit"]
-        row["onset_err"] = metrics.onset_time(t, wb, w_ref) - metrics.onset_time(rt, rwb, w_ref)
-        per, per_ref = metrics.period(t, wb, w_ref, 12, t_end), metrics.period(rt, rwb, w_ref, 12, t_end)
-        row["period_err"] = (per - per_ref) / per_ref if math.isfinite(per) else math.nan
-        m, mr = t >= 12, rt >= 12
-        row["w_bit_max_err"] = float(wb[m].max() - rwb[mr][rt[mr] <= t_end].max())
-        row["rtf"] = t_end / r.wall_s
-    return row
+    return {"layout": layout, "algorithm": alg, "step": h, "input_derivatives": bool(input_derivatives),
+            **_metrics(sc, mem.data(), r, ref, t_end)}
 
 
 def component_bonds(system):
