@@ -165,7 +165,8 @@ def _reference(sc, res):
     t_on = float(res["t_on"][-1])
     assert bit.t_on is not None and 0 <= bit.t_on - t_on <= TRIGGERED_STEP + 1e-9, (bit.t_on, t_on)
     print(f"\n{sc.name}: trigger at {t_on:.6f} s (Modelica), {bit.t_on:.6f} s (Python at {TRIGGERED_STEP} s)")
-    return ref, [t_on, t_on + bit.hold], 0.05, load_tolerances()["features"]["breakaway_atol"]
+    hold = (bit.ctrl if hasattr(bit, "ctrl") else bit).hold      # a controller behind a sensor, or a bare one
+    return ref, [t_on, t_on + hold], 0.05, load_tolerances()["features"]["breakaway_atol"]
 
 
 def _away_from(t, instants, margin=1e-6):

@@ -89,7 +89,11 @@ NUMPY_TYPES = {"Real": np.float64, "Integer": np.int32, "Enumeration": np.int32,
 
 
 class MemoryWriter:
-    """Keeps every recorded row in memory; ``col(name)`` -> array, ``array()`` -> structured array."""
+    """Keeps every recorded row in memory; ``col(name)`` -> array, ``array()`` -> structured array (empty, with
+    no fields, for a run that failed before its first point)."""
+
+    def __init__(self):
+        self.names, self.rows, self.types = [], [], []
 
     def open(self, names, types=None):
         self.names, self.rows = list(names), []
