@@ -113,10 +113,25 @@ def _stage(tmp: Path, name: str) -> tuple[Path, Path]:
         dst = tmp / pkg / rel
         dst.parent.mkdir(parents=True, exist_ok=True)
         text = data.decode("utf-8")
+        if _docstring_only(rel, text):
+            continue        # a namespace package: see _docstring_only
         dst.write_text(_rewrite_imports(rel, text, pkg) if rel.endswith(".py") else text, encoding="utf-8")
     script = tmp / f"{pkg}_slave.py"
     script.write_text(SLAVE_SCRIPT.format(name=name, pkg=pkg), encoding="utf-8")
     return script, tmp / pkg
+
+
+def _docstring_only(rel: str, text: str) -> bool:
+    """An ``__init__.py`` that holds nothing but a docstring is left out, so that the package is a namespace
+    package: Python then finds its modules along ``sys.path`` each time it imports one. The same package (same
+    name, same code) may already be in the process from another extraction of this FMU that the host has
+    deleted since (fmpy.simulate_fmu removes its folder); a regular package would keep looking for a module it
+    imports only later (lazily) in that deleted folder, a namespace package finds it in the new one, which
+    pythonfmu puts on ``sys.path``."""
+    if not rel.endswith("__init__.py"):
+        return False
+    body = ast.parse(text).body
+    return all(isinstance(n, ast.Expr) and isinstance(getattr(n, "value", None), ast.Constant) for n in body)
 
 
 def _forget(pkg: str, folder: Path):

@@ -178,3 +178,26 @@ def test_one_fmu_instantiated_30_times_in_one_process(fmus):
     gives it back (fmu_build/build.py SLAVE_SCRIPT): 30 runs of one FMU in one process all work alike."""
     got = _py(SIMULATE_IN_TURN, *[fmus["DCMotor"]] * 30)
     assert len(got["runs"]) == 30 and all(r == got["runs"][0] for r in got["runs"])
+
+
+LAZY_AFTER_DELETED = r'''
+import json, sys
+from fmpy import simulate_fmu
+from cosim.core.master import run
+from cosim.core.results import MemoryWriter
+from cosim.core.system import Component, System
+fmu = sys.argv[1]
+simulate_fmu(fmu, stop_time=0.05, step_size=0.01)     # loads the package from a folder FMPy then deletes
+s = System({"rig": Component("rig", fmu, 1, {"start": "slip"})}, [], [], [], ["rig.w_bit"], "gauss-seidel",
+           0.01, 0.1, 0.01)
+r = run(s, writers=[MemoryWriter()])                  # the slip start imports physics.initial lazily
+print(json.dumps({"ok": r.success, "message": r.message}), flush=True)
+'''
+
+
+def test_a_module_imported_later_is_found_after_the_first_extraction_is_deleted(fmus):
+    """The same FMU again after FMPy deleted its first folder: the package already in the process (same name,
+    same code) is pointed at the new folder, so a module it imports only now is found (it was:
+    ModuleNotFoundError ... physics.initial)."""
+    got = _py(LAZY_AFTER_DELETED, fmus["DrillingRigN"])
+    assert got["ok"], got["message"]
