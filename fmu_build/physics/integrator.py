@@ -179,6 +179,8 @@ class Stepper:
         self.u = np.zeros(N_INPUTS)
         self.N_f = p.N_f
         self.du = np.zeros(N_INPUTS)   # input slopes over the coming step [unit/s] (0: held inputs)
+        self.ramping = False           # whoever sets du says whether a slope is non-zero (a numpy test per step
+        #                                would cost more than the rest of a step's bookkeeping)
         self.dN_f = 0.0                # slope of N_f over the coming step [N/s]
         self.tau_r = 0.0        # friction torque T_r of the last internal step [N m]
         self._cache = {}
@@ -262,7 +264,7 @@ class Stepper:
             kp, vmax, w_ref = p.kp, p.v_max, float(self.u[U_W_REF])
             itd, ipi = sys.iw_td, sys.ix_pi
         have = None                              # the PI mode whose matrices are bound below
-        ramp = bool(self.du.any())
+        ramp = self.ramping and bool(self.du.any())
         ramp_nf = self.dN_f != 0.0
         if ramp:
             du = self.du.copy()

@@ -45,4 +45,5 @@ class DrillString(PlantSlave):
         st.u[U_TAU_EXT] = self.tau_bm
         st.du[U_TAU_TD] = self.der_tau_td
         st.du[U_TAU_EXT] = self.der_tau_bm
+        st.ramping = self.der_tau_td != 0.0 or self.der_tau_bm != 0.0
         st.dN_f = self.der_N_f
