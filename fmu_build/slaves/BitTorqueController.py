@@ -98,7 +98,8 @@ class BitTorqueController(SlaveBase):
         tau = self._peeked                        # one evaluation per communication point and input set
         if tau is None:
             self._sync()
-            tau = self._peeked = self.ctrl.peek(self._t, self.sensor.peek(self._t, self.w_bit), self.w_td)
+            w = self.w_bit if self.sensor.ideal else self.sensor.peek(self._t, self.w_bit)
+            tau = self._peeked = self.ctrl.peek(self._t, w, self.w_td)
         return tau
 
     def out_w_bit_meas(self):
@@ -113,7 +114,11 @@ class BitTorqueController(SlaveBase):
 
     def step(self, t, h):
         self._sync()
-        self.ctrl.commit(t, self.sensor.commit(t, self.w_bit), self.w_td)
+        if self.sensor.ideal:                     # the sensor's own commit, without its call
+            w = self.sensor.y = self.w_bit
+        else:
+            w = self.sensor.commit(t, self.w_bit)
+        self.ctrl.commit(t, w, self.w_td)
         self._t = t + h
         self._peeked = None
 
