@@ -3,6 +3,7 @@ with the windows where the J1 torque was on shaded. Reads result files only; nee
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -107,7 +108,9 @@ def plot_pair(data, out_prefix, title="", windows=None, envelope=None):
         ax.set_title(title, fontsize=9)
         fig.tight_layout()
         p = Path(f"{out_prefix}_{kind}.png")
-        fig.savefig(p)
+        part = p.with_name(f".{p.name}.part")           # complete or absent, never half-written
+        fig.savefig(part, format="png")
         plt.close(fig)
+        os.replace(part, p)
         paths.append(p)
     return paths
