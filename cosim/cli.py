@@ -381,7 +381,7 @@ def _cmd_mitigation(a):
 
 # name -> (help, declare arguments, run)
 COMMANDS = {
-    "build": ("build the five FMUs with pythonfmu", _args_build, _cmd_build),
+    "build": ("build our FMUs with pythonfmu", _args_build, _cmd_build),
     "list": ("list the shipped scenarios and whether the FMUs are built", _args_list, _cmd_list),
     "run": ("run a scenario (or an SSP) through the co-simulation master", _args_run, _cmd_run),
     "plot": ("replot a result CSV (the paper's figure pairs) without rerunning", _args_plot, _cmd_plot),

@@ -251,3 +251,14 @@ def test_validate_another_layout_reports_failures_not_an_error(tmp_path, fmudir)
                  fmudir=fmudir)
     assert r.returncode == 1 and "internal error" not in r.stderr, r.stderr
     assert "baseline: i_td: pointwise before onset" in r.stdout and "0/1 scenarios match" in r.stdout
+
+
+def test_bad_input_leaves_the_older_results_alone(tmp_path, fmudir):
+    """A rerun refused at validation (exit 2) has not started: the older run's files stay as they were."""
+    assert drillsim("run", "baseline", "--out", "o", "--no-plot", cwd=tmp_path, fmudir=fmudir).returncode == 0
+    before = {p.name: p.read_bytes() for p in (tmp_path / "o").glob("baseline*")}
+    r = drillsim("run", "baseline", "--out", "o", "--no-plot", "--record", "rig.zzz", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 2 and "record 'rig.zzz': rig has no variable 'zzz'" in r.stderr
+    assert {p.name: p.read_bytes() for p in (tmp_path / "o").glob("baseline*")} == before
+    r = drillsim("run", "missing/x.toml", cwd=tmp_path, fmudir=fmudir)
+    assert r.returncode == 2 and "missing/x.toml: 1 problem(s):\n  - no such file" in r.stderr

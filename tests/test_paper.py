@@ -60,7 +60,14 @@ def test_report_files(study):
     out, _, _, _ = study
     text = (out / "report.md").read_text()
     assert "| claim | paper | ours | holds |" in text and "Phase sweep" in text
+    from cosim.rig.scenario import load
+    from cosim.rig.strategies import uses_strategy_models
+    mine = [n for n in list_scenarios() if not uses_strategy_models(load(n))]
+    assert "baseline" in mine and "bit_torque_15s" in mine and "td_soft_torque" not in mine
     for n in list_scenarios():
-        assert (out / f"{n}_speed.png").stat().st_size > 10_000
-        assert (out / f"{n}_torque.png").exists() and (out / f"{n}.csv").exists()
+        if n in mine:
+            assert (out / f"{n}_speed.png").stat().st_size > 10_000
+            assert (out / f"{n}_torque.png").exists() and (out / f"{n}.csv").exists()
+        else:                     # the mitigation models' scenarios are drillsim mitigation's, not this runner's
+            assert not (out / f"{n}.csv").exists() and f"| {n} |" not in text
     assert (out / "phase_sweep.png").exists() and (out / "summary.json").exists()

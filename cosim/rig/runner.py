@@ -250,6 +250,7 @@ def run_to_files(system, stem, progress, extra=(), keep=False):
     stem = Path(stem)
     if stem.is_dir():
         raise ValueError(f"output path {stem} is a folder; the results go to {stem}.csv and so on")
+    system.validate()                 # bad input touches nothing: older results stay until a run starts
     for kind, suffix in OUTPUT_KINDS.items():
         Path(f"{stem}{suffix}").unlink(missing_ok=True)
     csv_path, mat_path = Path(f"{stem}.csv"), Path(f"{stem}.mat")

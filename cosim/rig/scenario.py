@@ -217,6 +217,9 @@ def scenario_path(name_or_path) -> Path:
     q = SCENARIO_DIR / f"{name_or_path}.toml"
     if q.exists():
         return q
+    if p.suffix == ".toml" or len(p.parts) > 1:
+        raise ScenarioError(str(name_or_path), ["no such file" if not p.exists() else
+                                                "is not a scenario file (a .toml) nor an SSP folder"])
     raise ScenarioError(str(name_or_path), [f"no scenario file or shipped scenario named {str(name_or_path)!r}; "
                                             f"shipped: {list_scenarios()}"])
 

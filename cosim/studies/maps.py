@@ -100,6 +100,8 @@ def parse_grid(text):
     _check_name(name, "--grid", text)
     try:
         if ":" in rest:
+            if rest.count(":") != 2:
+                raise ValueError(f"--grid {text!r} {rule}: START:STOP:N has three parts, got {rest.count(':') + 1}")
             a, b, n = rest.split(":")
             if not re.fullmatch(r"\s*\d+\s*", n) or int(n) < 1:
                 raise ValueError(f"--grid {text!r}: N must be a whole number >= 1, got {n.strip()!r}")
@@ -112,7 +114,7 @@ def parse_grid(text):
     except ValueError as e:
         if str(e).startswith("--grid"):
             raise
-        raise ValueError(f"--grid {text!r} {rule}; {e}") from None
+        raise ValueError(f"--grid {text!r} {rule}: {str(e).replace('could not convert string to float: ', 'not a number: ')}") from None
     if not np.all(np.isfinite(values)):
         raise ValueError(f"--grid {text!r}: values must be finite numbers, got {values.tolist()}")
     return name, tuple(float(v) for v in values)

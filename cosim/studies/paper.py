@@ -21,6 +21,7 @@ from fmu_build.physics.simulate import simulate
 
 from ..core import results as res
 from ..rig.scenario import Scenario, list_scenarios, load
+from ..rig.strategies import uses_strategy_models
 
 __all__ = ["run_physics", "scenario_metrics", "phase_sweep", "claims", "report", "Claim"]
 
@@ -257,11 +258,13 @@ def sensitivity_b(values=(0.07, 0.08, 0.085, 0.09, 0.095, 0.10, 0.11)):
 
 
 def report(out="out", n_phases=60, with_sensitivity=True, scenarios=None, log=print):
-    """Run every shipped scenario, the phase sweep and the sensitivity study; write the report into ``out``."""
+    """Run every shipped scenario of the paper's method, the phase sweep and the sensitivity study; write the
+    report into ``out``. Scenarios with the mitigation models (sensors, the estimate, top-drive controllers,
+    the field string) are ``drillsim mitigation``'s: this physics-level runner has only the bit controller."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     m, walls = {}, {}
-    for name in scenarios or list_scenarios():
+    for name in scenarios or [n for n in list_scenarios() if not uses_strategy_models(load(n))]:
         sc = load(name)
         r, ctrl, wall = run_physics(sc)
         walls[name] = wall
