@@ -12,6 +12,8 @@ model Rig "The whole plant: top-drive DC motor, string, bit J1 with bit-rock fri
   Modelica.Blocks.Interfaces.RealInput N_f(unit="N") "Normal force on the bit" annotation (Placement(transformation(extent={{-140,-80},{-100,-40}})));
   Modelica.Blocks.Interfaces.RealOutput w_td(unit="rad/s") "Top-drive speed" annotation (Placement(transformation(extent={{100,-70},{120,-50}})));
   Modelica.Blocks.Interfaces.RealOutput w_bit(unit="rad/s") "Bit speed" annotation (Placement(transformation(extent={{100,-100},{120,-80}})));
+  Modelica.Blocks.Interfaces.RealOutput tau_td(unit="N.m") "Top-drive motor air-gap torque" annotation (Placement(transformation(extent={{100,-40},{120,-20}})));
+  Modelica.Blocks.Interfaces.RealOutput a_td(unit="rad/s2") "Top-drive acceleration" annotation (Placement(transformation(extent={{100,-10},{120,10}})));
   TorsionalChain chain(n=n, J_bit=p.J_bit, J_element=J_element, J_td=p.J_td, k=p.k_string*(n - 1), b=p.b_element, b_td=p.b_td) "String from J1 to the top-drive rotor";
   DCMotor topDrive(L_arm=p.L_arm, R_arm=p.R_arm, k_t=p.k_t, k_e=p.k_e) "Top-drive motor";
   DCMotor bitMotor(L_arm=p.L_arm, R_arm=p.R_arm, k_t=p.k_t, k_e=p.k_e) if not idealBitMotor "J1 DC motor (its rotor is part of J1)";
@@ -28,6 +30,8 @@ equation
   connect(N_f, friction.N_f);
   w_td = chain.w[n];
   w_bit = chain.w[1];
+  tau_td = topDrive.tau;
+  a_td = der(chain.w[n]);
   annotation (Documentation(info="<html><p>The plant of the DrillingRig FMU (speed_loop = false). The J1 motor is
 chosen by bm_model (from the record: Parameters.Paper.bm_model, the Python bm_model 'dc' = 1, 'ideal' = 2): the
 Table 1 DC motor driven by the voltage v_bm, or an ideal torque source driven by tau_bm (conditional
