@@ -108,10 +108,15 @@ def test_every_scenario_has_an_example():
     """Each example names its Python scenario; every shipped scenario with the paper's friction law (Eq. 7-8; the
     Karnopp law is not in the package) has an example, every one with a reference trace among them."""
     assert all(e["scenario"] for e in EXAMPLES.values()), EXAMPLES
-    mine = sorted(e["scenario"] for e in EXAMPLES.values())
-    from cosim.rig.strategies import uses_strategy_models   # sensing, estimate, top-drive: not in the package
+    mine = sorted(e["scenario"] for e in EXAMPLES.values() if not load(e["scenario"]).top_drive)
+    from cosim.rig.strategies import uses_strategy_models   # sensing, estimate: not in the package
     assert mine == sorted(n for n in list_scenarios() if load(n).friction == "sampaio_weber"
                           and not uses_strategy_models(load(n)))
+    # the top-drive controllers (Controllers.StiffPI, SoftTorque, SoftSpeed, ZTorque): a paper-rig example each, tuned to
+    # the string's Z and to the pendulum's (SoftSpeed, Z-Torque)
+    td = sorted(e["scenario"] for e in EXAMPLES.values() if load(e["scenario"]).top_drive)
+    assert td == sorted(["td_stiff_pi", "td_soft_torque", "td_soft_speed", "td_z_torque", "td_soft_speed_pendulum",
+                         "td_z_torque_pendulum"]), td
     assert set(reference_scenarios()) <= set(mine)
 
 
@@ -121,7 +126,14 @@ def test_examples_are_the_python_scenarios(example):
     sc = load(EXAMPLES[example]["scenario"])
     assert EXAMPLES[example]["StopTime"] == sc.stop_time
     bt = sc.bit_torque
-    if bt["kind"] == "triggered":
+    if sc.top_drive:                    # the controller block of its kind, its Z, switched on at its t_on
+        block = {"stiff_pi": "StiffPI", "soft_torque": "SoftTorque", "soft_speed": "SoftSpeed", "z_torque": "ZTorque"}[sc.top_drive["kind"]]
+        assert re.search(rf"DrillString\.Controllers\.{block} td\(", text), example
+        z = {"string": "Z=Z,", "pendulum": "Z=Z_pendulum,"}[sc.top_drive.get("impedance", "string")]
+        assert z in text or block == "StiffPI", example
+        assert float(re.search(r"extends TopDriveSetup\(t_on=([\d.]+)\)", text).group(1)) == sc.top_drive["t_on"]
+        assert not bt or bt["kind"] == "none", bt
+    elif bt["kind"] == "triggered":
         m = re.search(r"t_arm=([\d.]+), hold=([\d.]+), level=([\d.]+), rising=(true|false), threshold=([\d.]+)", text)
         assert m, example
         assert [float(x) for x in m.group(1, 2, 3, 5)] == [bt["t_arm"], bt["hold"], bt["level"], bt["threshold"]]

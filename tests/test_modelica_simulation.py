@@ -15,7 +15,9 @@ Every example (modelica/DrillString/Examples) is compared with the reference tra
 names (cosim/rig/reference/<scenario>.csv; a triggered scenario, which the reference solver does not integrate,
 with the fast stepper at a 1 ms communication step) by cosim.rig.compare with tolerances.toml: breakaway times
 within breakaway_atol (2 ms), w_bit, w_td, tau_td pointwise before onset and in the band after it; and the J1
-motor's voltage and torque. n = 2 and the PI's anti-windup have a test each.
+motor's voltage and torque. The top-drive examples (Controllers.StiffPI, SoftTorque, SoftSpeed, ZTorque) are
+compared with the physics-level runner of their scenario (breakaways, w_bit, severity per window; docs/modelica.md).
+n = 2 and the PI's anti-windup have a test each.
 """
 import glob
 import json
@@ -45,6 +47,8 @@ STANDINS = Path(__file__).parent / "msl_standins" / "Modelica"
 RUNNER = Path(__file__).parent / "modelica_tool" / "simulate.py"
 TOOL = "modelica[sim]==0.0.205"      # the version issue 16 was found with; [sim] brings numpy and scipy
 EXAMPLES = examples(PACKAGE)
+# the examples of a top-drive controller (a [top_drive] table): compared with the physics-level runner below
+TD_EXAMPLES = {k: v for k, v in EXAMPLES.items() if load(v["scenario"]).top_drive}
 # the run's columns, named as the reference traces name them -> the variable in the Modelica model
 SIGNALS = {"w_bit": "rig.w_bit", "w_td": "rig.w_td", "tau_td": "rig.topDrive.tau", "tau_fric": "rig.friction.tau_fric",
            "i_td": "rig.topDrive.i", "twist": "rig.chain.twist", "tau_cmd": "bit.tau", "v_bm": "bit.v"}
@@ -105,7 +109,7 @@ def modelica_tool(tmp_path_factory):
     return tool
 
 
-@pytest.mark.parametrize("example", EXAMPLES)
+@pytest.mark.parametrize("example", [e for e in EXAMPLES if e not in TD_EXAMPLES])
 def test_example_matches_python_reference(example, modelica_tool, tmp_path):
     ex = EXAMPLES[example]
     sc = load(ex["scenario"])
@@ -214,3 +218,60 @@ def test_speed_pi_anti_windup_is_the_python_rule(modelica_tool, tmp_path):
         np.testing.assert_allclose(res[name][at], np.interp(res["time"][at], t, ours), atol=2e-3, err_msg=name)
     assert np.interp(0.9, res["time"], res["x_i"]) == pytest.approx(20.0, abs=1e-6)
     assert np.interp(1.9, res["time"], res["x_i"]) == pytest.approx(-18.0, abs=1e-6)
+
+
+# Top-drive examples against the physics-level runner (cosim.studies.mitigation.run_physics: the controller
+# sampled at the scenario's 1 ms step, the plant by the fast stepper), on the runner's 0.01 s grid. Bounds are the
+# measured values (docs/modelica.md) with a margin of about 2: the largest breakaway shift [s]; max |w_bit - Python|
+# [rad/s] before the switch (0-12 s) and in the 'on' window (20-40 s); the relative difference of the severity in
+# both windows. SoftSpeed's creep ends (third breakaway) 59-63 ms later in continuous time than with the 1 ms
+# sampled PI, so its w_bit is bounded through the severity there. With the string's Z the torque feedback of
+# SoftTorque and Z-Torque makes the 1 ms sampled speed loop unstable (the top drive chatters between +-24 V,
+# docs/mitigation.md), the continuous one is not: w_td is not compared, the bit stays stuck in both.
+TD_BOUNDS = {   # example: (breakaway shift, w_bit before, w_bit on, severity rtol, w_td over the run or None)
+    "TopDriveStiffPI": (4e-3, 0.02, 0.05, 0.01, 3.0),
+    "TopDriveSoftTorque": (2e-3, 0.02, 2e-4, None, None),
+    "TopDriveZTorque": (2e-3, 0.02, 2e-4, None, None),
+    "TopDriveSoftSpeed": (0.1, 0.02, None, 0.05, 3.0),
+    "TopDriveZTorquePendulum": (3e-3, 0.02, 2e-4, 0.01, 3.0),
+    "TopDriveSoftSpeedPendulum": (0.1, 0.02, 5e-3, 0.01, 3.0),
+}
+
+
+@pytest.mark.parametrize("example", TD_EXAMPLES)
+def test_top_drive_example_matches_python(example, modelica_tool, tmp_path):
+    from cosim.studies.mitigation import run_physics
+    ex = EXAMPLES[example]
+    sc = load(ex["scenario"])
+    res, info = modelica_tool.simulate(tmp_path, f"DrillString.Examples.{example}", ex["StopTime"],
+                                       {"w_bit": "rig.w_bit", "w_td": "rig.w_td"}, interval=ex["Interval"],
+                                       tolerance=ex["Tolerance"])
+    ref, _ = run_physics(sc)
+    t, w = ref["time"], sc.params.w_ref
+    wb, wt = np.interp(t, res["time"], res["w_bit"]), np.interp(t, res["time"], res["w_td"])
+    shift, before, on, sev_rtol, td_atol = TD_BOUNDS[example]
+    b_ref, b_res = metrics.breakaways(t, ref["w_bit"], w), metrics.breakaways(t, wb, w)
+    assert b_ref.size == b_res.size >= 2, (b_ref, b_res)          # the stick-slip before the switch, seen by both
+    d_b = np.max(np.abs(b_res - b_ref))
+    assert d_b <= shift, (b_ref, b_res)
+    (a0, a1), (o0, o1) = sc.windows["before"], sc.windows["on"]
+    pre = t <= max(sc.top_drive["t_on"], a1)
+    d_pre = np.max(np.abs(wb - ref["w_bit"])[pre])
+    assert d_pre <= before, d_pre
+    k_on = (t >= o0) & (t <= o1)
+    d_on = np.max(np.abs(wb - ref["w_bit"])[k_on])
+    if on is not None:
+        assert d_on <= on, d_on
+    sev = [(metrics.severity(t, ref["w_bit"], *win), metrics.severity(t, wb, *win)) for win in ((a0, a1), (o0, o1))]
+    if sev_rtol is not None:
+        for s_ref, s_res in sev:
+            assert s_res == pytest.approx(s_ref, rel=sev_rtol), sev
+    else:                                   # the bit stays stuck after the switch, in both
+        assert np.all(np.abs(ref["w_bit"][k_on]) < 1e-3) and np.all(np.abs(wb[k_on]) < 1e-3)
+    d_td = np.max(np.abs(wt - ref["w_td"]))
+    if td_atol is not None:
+        assert d_td <= td_atol, d_td
+    print(f"\n{example}: {info['states']} states, simulated in {info['simulate_s']} s; breakaway shift {d_b:.2g} s "
+          f"over {b_ref.size}; max |w_bit - Python| {d_pre:.2g} rad/s before, {d_on:.2g} in {o0}-{o1} s; "
+          f"severity (Python, Modelica) {[tuple(round(x, 4) for x in s_) for s_ in sev]}; max |w_td - Python| "
+          f"{d_td:.2g} rad/s")

@@ -1,0 +1,11 @@
+within DrillString.Examples;
+model TopDriveStiffPI "The stiff PI (the paper rig's gains as a torque PI) as a top-drive controller block (no J1 torque)"
+  extends TopDriveSetup(t_on=0);
+  DrillString.Controllers.StiffPI td(K_p=K_p0, K_i=K_i0, t_on=t_on, R_arm=p.R_arm, k_t=p.k_t, k_e=p.k_e, v_max=p.v_max) "Top-drive controller";
+equation
+  connect(w_ref.y, td.u_s);
+  connect(rig.w_td, td.u_m);
+  connect(rig.tau_td, td.tau_m);
+  connect(td.y, rig.v_td);
+  annotation (experiment(StartTime=0, StopTime=40, Interval=0.01, Tolerance=1e-08), Documentation(info="<html><p>The stiff PI (the paper rig's gains as a torque PI) as a top-drive controller block (no J1 torque). Python scenario: td_stiff_pi.</p></html>"));
+end TopDriveStiffPI;
