@@ -49,5 +49,7 @@ the integral is frozen while the voltage is at its limit and the error drives it
 are K_p0, K_i0 and w_corr = 0; at t_on the integral steps by (K_p0 - K_p) e so that the torque demand is
 continuous. The speed command is lowered by w_corr = torque_gain HP(tau_f) from t_on, HP a first-order
 high-pass with corner f_hp starting at rest at t_on (the free response of the running filter's state at t_on is
-subtracted: exact for a linear filter). The extending blocks give tau_f and the tuning. See docs/modelica.md.</p></html>"));
+subtracted: exact for a linear filter). The extending blocks give tau_f and the tuning. With t_on = 0 no switch happens (a when clause does not fire
+at initialization): x_bump = 0, where the Python steps its integral by (K_p0 - K_p) e at its first step; use
+K_p0 = K_p, K_i0 = K_i (as StiffPI) for a controller on from the start. See docs/modelica.md.</p></html>"));
 end TopDrive;
